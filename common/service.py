@@ -1,0 +1,203 @@
+"""Service runtime: lifecycle, fixed-rate loops, liveliness, health and metrics.
+
+A service is configured (session, transport, metrics endpoint, the adapter's declarations), activated
+(liveliness token, loops started), deactivated (loops stopped, token withdrawn) and cleaned up
+(everything undeclared, session closed), like a Nav2 lifecycle node. ``run()`` drives the whole cycle
+and turns SIGINT and SIGTERM into a clean shutdown.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+import time
+from collections.abc import Callable
+from typing import ClassVar, Generic, TypeVar
+
+import zenoh
+
+from sage.common.config import ServiceSettings
+from sage.common.metrics import ServiceMetrics
+from sage.common.schemas import Empty, ServiceHealth
+from sage.common.transport import Transport, open_session
+
+log = logging.getLogger(__name__)
+
+C = TypeVar("C", bound=ServiceSettings)
+
+
+class RateLoop:
+    """Calls ``fn`` every ``1 / rate_hz`` seconds on its own thread; counts iterations and overruns.
+
+    An iteration that ends after the next deadline is an overrun: the loop then starts again from now
+    instead of bursting to catch up, so a slow stage lowers the rate instead of piling up work.
+    """
+
+    def __init__(self, name: str, rate_hz: float, fn: Callable[[], None], metrics: ServiceMetrics) -> None:
+        if rate_hz <= 0:
+            raise ValueError(f"loop {name}: rate_hz must be positive, got {rate_hz}")
+        self.name = name
+        self.period_s = 1.0 / rate_hz
+        self._fn = fn
+        self._metrics = metrics
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"loop-{name}", daemon=True)
+        self.iterations = 0
+        self.overruns = 0
+        self._rate_hz = 0.0
+        self._last_start: float | None = None
+
+    @property
+    def measured_rate_hz(self) -> float:
+        """Exponentially smoothed iteration rate."""
+        return self._rate_hz
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout_s)
+
+    def _run(self) -> None:
+        deadline = time.monotonic()
+        while not self._stop.is_set():
+            start = time.monotonic()
+            if self._last_start is not None:
+                rate = 1.0 / max(start - self._last_start, 1e-6)
+                self._rate_hz = rate if self._rate_hz == 0.0 else 0.8 * self._rate_hz + 0.2 * rate
+            self._last_start = start
+            try:
+                self._fn()
+            except Exception:
+                log.exception("loop %s iteration failed", self.name)
+            deadline += self.period_s
+            now = time.monotonic()
+            overrun = now > deadline
+            if overrun:
+                deadline = now
+                self.overruns += 1
+            self.iterations += 1
+            self._metrics.loop_iteration(self.name, overrun)
+            self._stop.wait(max(0.0, deadline - now))
+
+
+class Service(Generic[C]):
+    """Base of every SAGE service; subclasses implement the ``on_*`` hooks."""
+
+    name: ClassVar[str] = "service"
+    config_model: ClassVar[type[ServiceSettings]] = ServiceSettings
+
+    def __init__(self, config: C) -> None:
+        self.config = config
+        self.metrics = ServiceMetrics(self.name, config.instance)
+        self.state = "unconfigured"
+        self.session: zenoh.Session | None = None
+        self._transport: Transport | None = None
+        self._loops: list[RateLoop] = []
+        self._token: zenoh.LivelinessToken | None = None
+        self._started = time.monotonic()
+        self._stop = threading.Event()
+        self.metrics_port = 0
+
+    @property
+    def transport(self) -> Transport:
+        if self._transport is None:
+            raise RuntimeError(f"{self.name} is not configured")
+        return self._transport
+
+    # -- hooks -----------------------------------------------------------------------------------------
+    def on_configure(self) -> None:
+        """Build the core, declare subscribers, publishers and queryables."""
+
+    def on_activate(self) -> None:
+        """Start loops with :meth:`add_loop`."""
+
+    def on_deactivate(self) -> None:
+        """Stop anything the service started itself."""
+
+    def health_detail(self) -> dict[str, object]:
+        """Extra facts for ``sage ping``."""
+        return {}
+
+    # -- lifecycle -------------------------------------------------------------------------------------
+    def configure(self) -> None:
+        self.metrics_port = self.metrics.serve(self.config.metrics_port, self.config.metrics_host)
+        self.session = open_session(self.config.zenoh)
+        self._transport = Transport(
+            self.session, self.config.robot_id, self.metrics, self.config.max_message_bytes
+        )
+        self.transport.serve(f"health/{self.name}/{self.config.instance}", Empty, lambda _: self.health())
+        self.on_configure()
+        self.state = "inactive"
+        log.info("%s/%s configured", self.name, self.config.instance)
+
+    def activate(self) -> None:
+        self.on_activate()
+        for loop in self._loops:
+            loop.start()
+        self._token = self.transport.declare_alive(self.name, self.config.instance)
+        self.metrics.set_up(True)
+        self.state = "active"
+        log.info("%s/%s active", self.name, self.config.instance)
+
+    def deactivate(self) -> None:
+        if self._token is not None:
+            self._token.undeclare()
+            self._token = None
+        for loop in self._loops:
+            loop.stop()
+        self._loops.clear()
+        self.on_deactivate()
+        self.metrics.set_up(False)
+        self.state = "inactive"
+
+    def cleanup(self) -> None:
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+        self.metrics.close()
+        self.state = "finalized"
+
+    def add_loop(self, name: str, rate_hz: float, fn: Callable[[], None]) -> RateLoop:
+        loop = RateLoop(name, rate_hz, fn, self.metrics)
+        self._loops.append(loop)
+        return loop
+
+    def health(self) -> ServiceHealth:
+        self.metrics.update_gpu_memory()
+        return ServiceHealth(
+            service=self.name,
+            instance=self.config.instance,
+            state=self.state,
+            uptime_s=time.monotonic() - self._started,
+            loop_rates_hz={loop.name: round(loop.measured_rate_hz, 3) for loop in self._loops},
+            metrics_port=self.metrics_port,
+            detail=self.health_detail(),
+        )
+
+    def request_stop(self) -> None:
+        self._stop.set()
+
+    def run(self, stop_after_s: float | None = None) -> None:
+        """Configure, activate, serve until SIGINT/SIGTERM (or ``stop_after_s``), then shut down cleanly."""
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(sig, lambda *_: self._stop.set())
+        try:
+            self.configure()
+            self.activate()
+            while not self._stop.wait(1.0):
+                self.metrics.update_gpu_memory()
+                if stop_after_s is not None and time.monotonic() - self._started > stop_after_s:
+                    break
+        finally:
+            log.info("%s/%s shutting down", self.name, self.config.instance)
+            if self.state == "active":
+                self.deactivate()
+            self.cleanup()

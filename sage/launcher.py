@@ -1,0 +1,88 @@
+"""``sage up``: a router and a chosen set of services as local processes, stopped together.
+
+Each service runs as ``python -m sage run NAME`` with its Zenoh session connecting to the router, so
+the processes talk exactly as they would across machines. Ctrl-C (or SIGTERM) stops them all: SIGTERM
+first, SIGKILL for any that has not exited after a grace period.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
+
+
+@dataclass
+class ProcessGroup:
+    """Processes started together and stopped together."""
+
+    procs: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
+
+    def start(self, name: str, args: Sequence[str], env: dict[str, str], log_dir: Path | None) -> None:
+        out = open(log_dir / f"{name}.log", "wb") if log_dir else None  # noqa: SIM115 - lives with the process
+        self.procs[name] = subprocess.Popen(
+            [sys.executable, "-m", "sage", *args],
+            env=env,
+            stdout=out,
+            stderr=subprocess.STDOUT if out else None,
+        )
+
+    def failed(self) -> list[tuple[str, int]]:
+        return [(n, p.returncode) for n, p in self.procs.items() if p.poll() is not None]
+
+    def stop(self, grace_s: float = 10.0) -> None:
+        for proc in reversed(list(self.procs.values())):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + grace_s
+        for name, proc in self.procs.items():
+            try:
+                proc.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                log.warning("%s did not stop within %.0f s; killing it", name, grace_s)
+                proc.kill()
+                proc.wait()
+
+
+def service_env(router: str, robot_id: str, name: str, extra: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment that points service ``name`` at the router (config overrides, see sage.common.config)."""
+    env = dict(os.environ)
+    prefix = f"SAGE_{name.upper()}__"
+    env[prefix + "ZENOH__MODE"] = "client"
+    env[prefix + "ZENOH__CONNECT"] = f'["{router}"]'
+    env[prefix + "ROBOT_ID"] = robot_id
+    env.update(extra or {})
+    return env
+
+
+def start_stack(
+    services: Sequence[str],
+    router: str = DEFAULT_ROUTER,
+    robot_id: str = "robot0",
+    config_dir: Path | None = None,
+    log_dir: Path | None = None,
+    extra_env: dict[str, str] | None = None,
+) -> ProcessGroup:
+    """Start the router, then each service; returns the group (call ``stop`` on it)."""
+    group = ProcessGroup()
+    env = dict(os.environ)
+    env["SAGE_ROUTER__ZENOH__LISTEN"] = f'["{router}"]'
+    env["SAGE_ROUTER__ROBOT_ID"] = robot_id
+    group.start("router", ["run", "router"], env, log_dir)
+    time.sleep(0.5)
+    for name in services:
+        args = ["run", name]
+        if config_dir is not None and (config_dir / f"{name}.yaml").is_file():
+            args += ["--config", str(config_dir / f"{name}.yaml")]
+        group.start(name, args, service_env(router, robot_id, name, extra_env), log_dir)
+    return group
