@@ -11,6 +11,7 @@ import logging
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 from prometheus_client import (
     CollectorRegistry,
@@ -74,7 +75,7 @@ class ServiceMetrics:
             "sage_gpu_memory_bytes", "GPU memory used by this process", [*labels, "kind"], registry=r
         )
         self._up = Gauge("sage_service_up", "1 while the service is active", labels, registry=r)
-        self.gauges: dict[str, Gauge] = {}
+        self._extra: dict[str, Gauge | Counter] = {}
 
     def _l(self) -> dict[str, str]:
         return {"service": self.service, "instance": self.instance}
@@ -111,14 +112,24 @@ class ServiceMetrics:
     def set_up(self, up: bool) -> None:
         self._up.labels(**self._l()).set(1.0 if up else 0.0)
 
-    def gauge(self, name: str, documentation: str) -> Gauge:
-        """A service-specific gauge (for example memory blocks used), labelled like the rest."""
-        if name not in self.gauges:
-            self.gauges[name] = Gauge(name, documentation, ["service", "instance"], registry=self.registry)
-        return self.gauges[name]
+    def _family(
+        self, kind: type[Gauge] | type[Counter], name: str, documentation: str, labels: tuple[str, ...]
+    ) -> Any:
+        family = self._extra.get(name)
+        if family is None:
+            family = kind(name, documentation, ["service", "instance", *labels], registry=self.registry)
+            self._extra[name] = family
+        return family
 
-    def set_gauge(self, name: str, documentation: str, value: float) -> None:
-        self.gauge(name, documentation).labels(**self._l()).set(value)
+    def set_gauge(self, name: str, documentation: str, value: float, **labels: str) -> None:
+        """Set a service-specific gauge (for example memory blocks used), labelled like the rest."""
+        family = self._family(Gauge, name, documentation, tuple(labels))
+        family.labels(**self._l(), **labels).set(value)
+
+    def count(self, name: str, documentation: str, amount: float = 1.0, **labels: str) -> None:
+        """Increment a service-specific counter (``name`` ends in ``_total``)."""
+        family = self._family(Counter, name.removesuffix("_total"), documentation, tuple(labels))
+        family.labels(**self._l(), **labels).inc(amount)
 
     def update_gpu_memory(self) -> None:
         """Torch allocator figures and, through NVML, the device's used memory; silent without CUDA."""

@@ -14,6 +14,7 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from sage.common.arrays import ArraySpec
+from sage.common.sim_truth import SimTruth
 
 MAX_PROMPT_CHARS = 256
 MAX_NODES = 10_000
@@ -104,8 +105,9 @@ class Pose(Message):
         return q
 
     def to_matrix(self) -> np.ndarray:
-        """4x4 homogeneous transform."""
-        x, y, z, w = self.orientation
+        """4x4 homogeneous transform (the quaternion is renormalised: the schema allows a 1e-3 slack)."""
+        n = math.sqrt(sum(c * c for c in self.orientation))
+        x, y, z, w = (c / n for c in self.orientation)
         rot = np.array(
             [
                 [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -195,6 +197,37 @@ class RGBDFrame(Message):
                 f"truth.instance_ids has shape {self.truth.instance_ids.shape}, expected {(h, w)}"
             )
         return self
+
+    def sim_truth(self) -> SimTruth | None:
+        """The simulator's labels in the form the cores take, or None for a real camera's frame."""
+        if self.truth is None:
+            return None
+        return SimTruth(self.truth.instance_ids, self.truth.categories, self.truth.room_type)
+
+    @property
+    def T_map_cam(self) -> np.ndarray:
+        return self.camera_pose.to_matrix()
+
+
+@register
+class CompressedRGBDFrame(Message):
+    """An RGB-D frame for a remote consumer (the memory on another machine): depth lossless at 1 mm.
+
+    Built and read by :mod:`sage.common.frame_compression`; ``truth_ids`` are the simulator's instance
+    ids as zlib-compressed little-endian int32 (empty for a real camera).
+    """
+
+    SCHEMA = "sage.CompressedRGBDFrame"
+    header: Header
+    intrinsics: CameraIntrinsics
+    camera_pose: Pose
+    rgb_codec: Literal["png", "jpeg", "raw"]
+    rgb: bytes = Field(max_length=64 * 1024 * 1024)
+    depth_codec: Literal["zlib", "png"]
+    depth: bytes = Field(max_length=64 * 1024 * 1024)
+    truth_ids: bytes = Field(default=b"", max_length=64 * 1024 * 1024)
+    categories: dict[int, str] = Field(default_factory=dict, max_length=4096)
+    room_type: str = Field(default="", max_length=64)
 
 
 @register
@@ -328,6 +361,14 @@ class Image(Message):
 
 
 @register
+class ImageSet(Message):
+    """Named pictures (``sage view``: value map, exploration map, nodes, trajectory)."""
+
+    SCHEMA = "sage.ImageSet"
+    images: dict[str, Image] = Field(default_factory=dict, max_length=64)
+
+
+@register
 class SearchRequest(Message):
     """Start a search (thesis section 3.6: prompt, optional zero-shot prompt, time limit, thresholds)."""
 
@@ -393,6 +434,7 @@ class SearchResult(Message):
     prompt: str
     outcome: SearchOutcome
     reason: str = ""
+    start_pose: Pose
     final_pose: Pose
     target_position: Vec3 | None = None
     path_length_m: float = Field(ge=0.0)
@@ -465,6 +507,7 @@ class NavGoal(Message):
     """navigate_to_pose: a base goal; ``yaw`` None keeps the arrival heading."""
 
     SCHEMA = "sage.NavGoal"
+    request_id: str = Field(default="", max_length=128, description="names the action for nav/cancel")
     x: float
     y: float
     yaw: float | None = None
@@ -476,8 +519,17 @@ class NavSpin(Message):
     """spin: rotate in place by ``angle_rad`` (positive counter-clockwise)."""
 
     SCHEMA = "sage.NavSpin"
+    request_id: str = Field(default="", max_length=128, description="names the action for nav/cancel")
     angle_rad: float = Field(ge=-4 * math.pi, le=4 * math.pi)
     timeout_s: float = Field(default=20.0, gt=0.0, le=3600.0)
+
+
+@register
+class NavCancel(Message):
+    """Cancel the navigation action started by the request with this id (no effect once it ended)."""
+
+    SCHEMA = "sage.NavCancel"
+    request_id: str = Field(min_length=1, max_length=128)
 
 
 NavState = Literal["succeeded", "failed", "timeout", "canceled"]

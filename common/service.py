@@ -184,6 +184,11 @@ class Service(Generic[C]):
     def request_stop(self) -> None:
         self._stop.set()
 
+    @property
+    def stopping(self) -> bool:
+        """True once shutdown began: long request handlers should wrap up and reply."""
+        return self._stop.is_set()
+
     def run(self, stop_after_s: float | None = None) -> None:
         """Configure, activate, serve until SIGINT/SIGTERM (or ``stop_after_s``), then shut down cleanly."""
         if threading.current_thread() is threading.main_thread():
@@ -197,6 +202,7 @@ class Service(Generic[C]):
                 if stop_after_s is not None and time.monotonic() - self._started > stop_after_s:
                     break
         finally:
+            self._stop.set()
             log.info("%s/%s shutting down", self.name, self.config.instance)
             if self.state == "active":
                 self.deactivate()

@@ -180,6 +180,10 @@ class Transport:
         return entity
 
     def _reject(self, key: str, error: SageError) -> None:
+        """Count and log a refused message or request; "not now" answers (3xx and up) are not rejections."""
+        if error.code >= ErrorCode.NOT_READY:
+            log.debug("request on %s answered %s", key, error)
+            return
         if self.metrics is not None:
             self.metrics.message_rejected(key, error.reason)
         log.warning("rejected a message on %s: %s", key, error)

@@ -9,6 +9,7 @@ import argparse
 import importlib
 import json
 import logging
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -27,10 +28,13 @@ A robot explores an unknown building, scores what it sees against a text prompt,
 Start with `sage up` (a local stack on the built-in simulator) and `sage ping`.
 """
 
-#: packages that contribute sub-commands: module path -> the top-level command they live under
-COMMAND_MODULES: dict[str, tuple[str, str]] = {
-    "sim": ("sage.services.sim.cli", "the built-in simulator: generate scenes, draw them"),
-    "perception": ("sage.calibrate", "perception sensor models: calibration report"),
+#: top-level commands contributed by packages: command -> (help, modules with ``add_commands(subparsers)``)
+COMMAND_MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
+    "sim": (
+        "the built-in simulator: generate, draw and import scenes",
+        ("sage.services.sim.cli", "sage.services.sim.importers.cli"),
+    ),
+    "perception": ("perception sensor models: calibration report", ("sage.calibrate",)),
 }
 
 
@@ -111,21 +115,89 @@ def cmd_up(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """Start every available service over Zenoh, show who is up, stop them."""
-    from sage.common.config import ZenohConfig
-    from sage.launcher import start_stack
-    from sage.ping import format_table, ping
-    from sage.registry import available_services
+    from sage.demo import run_demo
 
-    services = [name for name in available_services() if name != "router"]
-    group = start_stack(services, args.router)
+    out = Path(args.out) if args.out else Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")
+    run_demo(
+        out,
+        scene_seed=args.scene_seed,
+        scene_dir=Path(args.scene) if args.scene else None,
+        targets=args.targets or None,
+        num_queries=args.queries,
+        time_limit_s=args.time_limit_s,
+        seed=args.seed,
+    )
+    return 0
+
+
+def cmd_search(args: argparse.Namespace) -> int:
+    from sage.common.config import ZenohConfig
+    from sage.common.schemas import SearchRequest, SearchStatus
+    from sage.common.transport import Transport, open_session
+    from sage.search_client import SearchClient, progress_line
+
+    zc = ZenohConfig(
+        mode=args.mode or "client", connect=args.connect or ["tcp/127.0.0.1:7447"], listen=args.listen or []
+    )
+    session = open_session(zc)
     try:
-        time.sleep(args.warmup_s)
-        entries = ping(ZenohConfig(mode="client", connect=[args.router]), "robot0")
-        print(format_table(entries))
-        return 0 if entries else 1
+        client = SearchClient(Transport(session, args.robot or "robot0"))
+        tty = sys.stdout.isatty()
+        failures = 0
+        for prompt in args.prompts:
+            request = SearchRequest(
+                prompt=prompt,
+                zero_shot_prompt=args.zero_shot,
+                time_limit_s=args.time_limit_s,
+                soft_threshold=args.soft_threshold,
+                hard_threshold=args.hard_threshold,
+            )
+
+            def show(status: SearchStatus, tty: bool = tty) -> None:
+                if tty:
+                    print("\r" + progress_line(status)[:150].ljust(150), end="", flush=True)
+
+            result = client.run(request, on_status=show)
+            if tty:
+                print()
+            x, y, _ = result.final_pose.position
+            print(
+                f"{prompt!r}: {result.outcome} ({result.reason}); stopped at ({x:.2f}, {y:.2f}) after "
+                f"{result.path_length_m:.1f} m and {result.elapsed_s:.0f} s"
+            )
+            if result.image is not None and args.save_images:
+                Path(args.save_images).mkdir(parents=True, exist_ok=True)
+                image_path = Path(args.save_images) / f"{result.task_id}.{result.image.encoding}"
+                image_path.write_bytes(result.image.data)
+                print(f"  evidence image: {image_path}")
+            failures += result.outcome != "found"
+        return 0 if failures == 0 else 1
     finally:
-        group.stop()
+        session.close()
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from sage.common.config import ZenohConfig
+    from sage.common.schemas import Empty, ImageSet
+    from sage.common.transport import Transport, open_session
+
+    zc = ZenohConfig(
+        mode=args.mode or "client", connect=args.connect or ["tcp/127.0.0.1:7447"], listen=args.listen or []
+    )
+    session = open_session(zc)
+    try:
+        reply = Transport(session, args.robot or "robot0").call(
+            "search/view", Empty(), ImageSet, timeout_s=30.0
+        )
+    finally:
+        session.close()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, image in reply.images.items():
+        path = out / f"{name}.{image.encoding}"
+        path.write_bytes(image.data)
+        print(path)
+    return 0
 
 
 def cmd_ping(args: argparse.Namespace) -> int:
@@ -226,10 +298,45 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration-s", type=float, default=None, help="stop after this many seconds")
     p.set_defaults(func=cmd_up)
 
-    p = sub.add_parser("demo", help="the main job: a local stack on the built-in simulator")
-    p.add_argument("--router", default="tcp/127.0.0.1:7447", help="router endpoint")
-    p.add_argument("--warmup-s", type=float, default=8.0, help="seconds to let services start")
+    p = sub.add_parser(
+        "demo",
+        help="the main job: a multi-object search over Zenoh on the built-in simulator",
+        description="Generate a home, start every service as its own process over Zenoh, search for several "
+        "objects one after another (memory persists), and judge each query against ground truth. Writes a "
+        "JSON report and a trajectory picture. Results are about the method with the simulator's sensor models.",
+    )
+    p.add_argument("--scene-seed", type=int, default=1, help="seed of the generated home")
+    p.add_argument("--scene", help="use this scene directory instead of generating one")
+    p.add_argument("--targets", nargs="*", help="categories to search for (default: picked from the scene)")
+    p.add_argument("--queries", type=int, default=3, help="how many targets to pick")
+    p.add_argument("--time-limit-s", type=float, default=150.0, help="time limit per query (sim seconds)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the start pose and sensor noise")
+    p.add_argument("--out", help="output folder (default runs/demo-TIME)")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser(
+        "search",
+        help="search for objects, one after another, on a running stack",
+        description="Drive the coordinator's search API with a live progress line.",
+    )
+    p.add_argument("prompts", nargs="+", help='what to find, e.g. "bed" "toilet" "a red chair"')
+    p.add_argument("--zero-shot", default=None, help='value-map prompt, e.g. "a door leading to a bed"')
+    p.add_argument("--time-limit-s", type=float, default=300.0)
+    p.add_argument("--soft-threshold", type=float, default=0.6)
+    p.add_argument("--hard-threshold", type=float, default=0.8)
+    p.add_argument("--save-images", metavar="DIR", help="write each confirmed target's image here")
+    _zenoh_args(p)
+    p.set_defaults(func=cmd_search)
+
+    p = sub.add_parser(
+        "view",
+        help="write PNGs of the coordinator's maps, nodes and trajectory",
+        description="Fetch the coordinator's value map, exploration map, relevance maps, graph "
+        "nodes and trajectory as pictures.",
+    )
+    p.add_argument("--out", default="views", help="folder for the PNG files")
+    _zenoh_args(p)
+    p.set_defaults(func=cmd_view)
 
     p = sub.add_parser("ping", help="list live services and their loop rates")
     _zenoh_args(p)
@@ -240,23 +347,27 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="run a benchmark", description="Run a benchmark; medians and ratios.")
     bsub = p.add_subparsers(dest="bench", required=True, metavar="NAME")
     for name, module_path in BENCHMARKS.items():
-        try:
-            module = importlib.import_module(module_path)
-        except ModuleNotFoundError:
-            continue
+        module = importlib.import_module(module_path)
         bp = bsub.add_parser(name, help=(module.__doc__ or "").strip().splitlines()[0])
         bp.add_argument("--json", action="store_true", help="print JSON")
         module.add_arguments(bp)
         bp.set_defaults(func=cmd_bench)
 
-    for command, (module_path, help_text) in COMMAND_MODULES.items():
-        try:
-            module = importlib.import_module(module_path)
-        except ModuleNotFoundError:
-            continue
+    for command, (help_text, module_paths) in COMMAND_MODULES.items():
         cp = sub.add_parser(command, help=help_text)
-        module.add_commands(cp.add_subparsers(dest=f"{command}_command", required=True, metavar="ACTION"))
+        actions = cp.add_subparsers(dest=f"{command}_command", required=True, metavar="ACTION")
+        for module_path in module_paths:
+            importlib.import_module(module_path).add_commands(actions)
     return parser
+
+
+def _exit_on_sigterm() -> None:
+    """SIGTERM unwinds like Ctrl-C, so commands that started processes stop them in their ``finally``."""
+
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -269,8 +380,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     from sage.common.config import ConfigError
     from sage.common.errors import SageError
 
+    if args.command != "run":  # services install their own handlers (clean lifecycle shutdown)
+        _exit_on_sigterm()
     try:
         return int(args.func(args))
-    except (ConfigError, SageError, KeyError) as exc:
+    except (ConfigError, SageError, KeyError, ValueError) as exc:
         print(f"sage: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("sage: interrupted", file=sys.stderr)
+        return 130

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -54,6 +55,23 @@ class ProcessGroup:
                 proc.wait()
 
 
+def wait_for_endpoint(endpoint: str, group: ProcessGroup, timeout_s: float = 60.0) -> None:
+    """Block until a ``tcp/host:port`` endpoint accepts connections (the router has started)."""
+    host, _, port = endpoint.removeprefix("tcp/").rpartition(":")
+    host = "127.0.0.1" if host in ("0.0.0.0", "") else host
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if group.failed():
+            name, code = group.failed()[0]
+            raise RuntimeError(f"{name} exited with code {code} before {endpoint} came up")
+        try:
+            with socket.create_connection((host, int(port)), timeout=0.5):
+                return
+        except OSError:
+            time.sleep(0.2)
+    raise RuntimeError(f"nothing listens on {endpoint} after {timeout_s:.0f} s")
+
+
 def service_env(router: str, robot_id: str, name: str, extra: dict[str, str] | None = None) -> dict[str, str]:
     """Environment that points service ``name`` at the router (config overrides, see sage.common.config)."""
     env = dict(os.environ)
@@ -75,11 +93,13 @@ def start_stack(
 ) -> ProcessGroup:
     """Start the router, then each service; returns the group (call ``stop`` on it)."""
     group = ProcessGroup()
+    if log_dir is not None:
+        log_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     env["SAGE_ROUTER__ZENOH__LISTEN"] = f'["{router}"]'
     env["SAGE_ROUTER__ROBOT_ID"] = robot_id
     group.start("router", ["run", "router"], env, log_dir)
-    time.sleep(0.5)
+    wait_for_endpoint(router, group)
     for name in services:
         args = ["run", name]
         if config_dir is not None and (config_dir / f"{name}.yaml").is_file():

@@ -24,23 +24,8 @@ BENCHMARKS: dict[str, str] = {
 
 
 def service_class(name: str) -> Any:
-    """The Service subclass registered as ``name``; a clear error for an unknown or missing one."""
+    """The Service subclass registered as ``name``; a clear error for an unknown one."""
     if name not in SERVICES:
         raise KeyError(f"unknown service {name!r}; choose one of {', '.join(SERVICES)}")
     module, _, attr = SERVICES[name].partition(":")
-    try:
-        return getattr(importlib.import_module(module), attr)
-    except ModuleNotFoundError as exc:
-        raise KeyError(f"service {name!r} is not available in this build ({exc})") from exc
-
-
-def available_services() -> list[str]:
-    """Registered services whose adapters exist in this build."""
-    out = []
-    for name in SERVICES:
-        try:
-            service_class(name)
-        except KeyError:
-            continue
-        out.append(name)
-    return out
+    return getattr(importlib.import_module(module), attr)

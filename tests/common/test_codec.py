@@ -34,6 +34,15 @@ HEADER = s.Header(seq=1)
 
 SAMPLES: list[s.Message] = [
     _frame(),
+    s.CompressedRGBDFrame(
+        header=HEADER,
+        intrinsics=s.CameraIntrinsics.from_hfov(4, 3, 79.0),
+        camera_pose=s.Pose(),
+        rgb_codec="png",
+        rgb=b"png",
+        depth_codec="zlib",
+        depth=b"zz",
+    ),
     s.OccupancyGrid(
         header=HEADER, resolution_m=0.05, origin_xy=(-5.0, -5.0), data=np.full((20, 30), -1, np.int8)
     ),
@@ -54,6 +63,9 @@ SAMPLES: list[s.Message] = [
         frame_seq=2,
     ),
     s.Image(header=HEADER, encoding="jpeg", width=2, height=2, data=b"\xff\xd8"),
+    s.ImageSet(
+        images={"value_map": s.Image(header=HEADER, encoding="png", width=1, height=1, data=b"\x89PNG")}
+    ),
     s.SearchRequest(prompt="a red chair", time_limit_s=120),
     s.SearchAccepted(task_id="t1"),
     s.TaskRef(task_id="t1"),
@@ -61,7 +73,13 @@ SAMPLES: list[s.Message] = [
         header=HEADER, task_id="t1", prompt="bed", phase="exploring", sources_alive={"memory": True}
     ),
     s.SearchResult(
-        task_id="t1", prompt="bed", outcome="found", final_pose=s.Pose(), path_length_m=3.2, elapsed_s=40
+        task_id="t1",
+        prompt="bed",
+        outcome="found",
+        start_pose=s.Pose(),
+        final_pose=s.Pose(),
+        path_length_m=3.2,
+        elapsed_s=40,
     ),
     s.MemoryQuery(prompt="toilet", top_k=5, with_points=True),
     s.MemoryReply(
@@ -84,6 +102,7 @@ SAMPLES: list[s.Message] = [
     s.Ack(message="ok"),
     s.NavGoal(x=1.0, y=2.0, yaw=0.5),
     s.NavSpin(angle_rad=0.52),
+    s.NavCancel(request_id="q1-3"),
     s.NavResult(state="failed", reason="no path", final_pose=s.Pose()),
     s.ServiceHealth(
         service="sim",

@@ -1,0 +1,267 @@
+"""``sage bench memory``: keyframe integration rate, query latency at scale, and bytes per block.
+
+Wall-clock and process CPU times are both reported: on a shared machine the CPU time is the steadier
+figure (Open3D's integration may use several threads, which CPU time adds up).
+
+* **integrate**: ``MemoryCore.integrate`` (TSDF fusion, sim segments, association, label votes) per
+  keyframe of a generated home, seen from random navigable poses, at 320x240 and 640x480, at the
+  simulator's default voxel (0.05 m) and the thesis's (10/512 m). Median milliseconds and keyframes
+  per second. The keyframe gate is opened so that every frame is integrated.
+* **query**: ``MemoryCore.query_embedding`` latency with 10k, 50k and 200k allocated blocks at the
+  thesis resolution. The maps are synthesised: blocks tile a floor, each block holds one labelled
+  surface layer (64 voxels), and regions are 4 x 4-block objects with embeddings drawn around a few
+  category prototypes; a query is a prototype, so its top-k regions are real objects of 1,024 voxels.
+* **frame compression**: bytes per 320x240 and 640x480 simulator frame for each codec pair of
+  :mod:`sage.common.frame_compression` (for a memory on another machine), with encode and
+  decode times. Rendered frames are flat-shaded and compress far better than camera images do.
+* **bytes per block**: what one allocated block costs (TSDF 8 B per voxel, key, semantic slots), the
+  estimate ``stats().bytes_held`` divided by the blocks allocated (it includes the reserved budget
+  and the integration headroom), and the resident memory the process gained while building the map,
+  against the thesis's 6122 MB for 191,941 allocated blocks (section 5.5).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+
+from sage.services.memory.config import THESIS_VOXEL_SIZE_M, MemoryConfig
+from sage.services.memory.core import MemoryCore
+from sage.services.memory.embedding import build_backend
+from sage.services.memory.snapshot import MemoryState
+
+THESIS_BYTES = 6122e6
+THESIS_BLOCKS = 191_941
+OBJECT_TILE_BLOCKS = 4
+PROTOTYPES = 8
+
+
+class _RandomText:
+    """A stand-in text embedder for synthetic maps: fixed random unit vectors per string."""
+
+    def __init__(self, dim: int = 384) -> None:
+        self.dim = dim
+        self._vectors: dict[str, np.ndarray] = {}
+
+    def encode(self, texts: Any) -> np.ndarray:
+        out = []
+        for text in texts:
+            if text not in self._vectors:
+                seed = int.from_bytes(text.encode()[:8].ljust(8, b"\0"), "little")
+                v = np.random.default_rng(seed).normal(size=self.dim)
+                self._vectors[text] = (v / np.linalg.norm(v)).astype(np.float32)
+            out.append(self._vectors[text])
+        return np.stack(out)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--frames", type=int, default=30, help="keyframes per integration measurement")
+    parser.add_argument("--queries", type=int, default=20, help="queries per latency measurement")
+    parser.add_argument(
+        "--blocks",
+        type=int,
+        nargs="+",
+        default=[10_000, 50_000, 200_000],
+        help="allocated blocks of the query maps",
+    )
+    parser.add_argument("--scene-seed", type=int, default=0, help="generated home for the integration timing")
+
+
+def _median_ms(samples: list[float]) -> float:
+    return round(1000.0 * statistics.median(samples), 2)
+
+
+def _rss_bytes() -> int:
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def _integrate(scene_seed: int, width: int, height: int, voxel_size_m: float, frames: int) -> dict[str, Any]:
+    from sage.common.text_encoder import shared_text_encoder
+    from sage.services.sim.config import CameraConfig, SimConfig
+    from sage.services.sim.core import SimCore
+    from sage.services.sim.generator import generate_scene
+
+    sim = SimCore(
+        generate_scene(scene_seed), SimConfig(camera=CameraConfig(width_px=width, height_px=height)), seed=1
+    )
+    text = shared_text_encoder()
+    config = MemoryConfig.model_validate(
+        {
+            "tsdf": {"voxel_size_m": voxel_size_m, "block_count": 100_000},
+            "keyframe": {"translation_m": 0.0, "rotation_deg": 0.0},
+        }
+    )
+    core = MemoryCore(config, build_backend(config, text), text)
+    observations = []
+    for _ in range(frames + 1):
+        sim.reset()
+        observations.append(sim.render_rgbd())
+    warm = observations[0]  # the first frame pays for embedding the categories
+    core.integrate(warm.rgb, warm.depth, warm.K, warm.T_map_cam, 0.0, warm.truth())
+    wall, cpu = [], []
+    for i, obs in enumerate(observations[1:], start=1):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        core.integrate(obs.rgb, obs.depth, obs.K, obs.T_map_cam, float(i), obs.truth())
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    ms = _median_ms(wall)
+    return {
+        "median_ms": ms,
+        "median_cpu_ms": _median_ms(cpu),
+        "keyframes_per_s": round(1000.0 / ms, 1),
+        "blocks": core.stats().blocks_used,
+    }
+
+
+def _compression(scene_seed: int, width: int, height: int, frames: int) -> dict[str, Any]:
+    from sage.common.frame_compression import DepthCodec, RgbCodec, compress_frame, decompress_frame
+    from sage.services.sim.config import CameraConfig, SimConfig
+    from sage.services.sim.core import SimCore
+    from sage.services.sim.generator import generate_scene
+
+    sim = SimCore(
+        generate_scene(scene_seed), SimConfig(camera=CameraConfig(width_px=width, height_px=height)), seed=1
+    )
+    samples: dict[str, list[tuple[int, float, float]]] = {}
+    codecs: tuple[tuple[RgbCodec, DepthCodec], ...] = (("png", "zlib"), ("png", "png"), ("jpeg", "zlib"))
+    for _ in range(frames):
+        sim.reset()
+        obs = sim.render_rgbd()
+        for rgb_codec, depth_codec in codecs:
+            start = time.perf_counter()
+            frame = compress_frame(obs.rgb, obs.depth, rgb_codec, depth_codec, jpeg_quality=90)
+            encoded = time.perf_counter()
+            decompress_frame(frame)
+            decoded = time.perf_counter()
+            samples.setdefault(f"{rgb_codec}+{depth_codec}", []).append(
+                (frame.bytes_total, encoded - start, decoded - encoded)
+            )
+    raw = width * height * 7
+    return {
+        name: {
+            "bytes_per_frame": int(statistics.median(s[0] for s in rows)),
+            "ratio": round(raw / statistics.median(s[0] for s in rows), 1),
+            "encode_ms": _median_ms([s[1] for s in rows]),
+            "decode_ms": _median_ms([s[2] for s in rows]),
+        }
+        for name, rows in samples.items()
+    } | {"raw_bytes_per_frame": raw}
+
+
+def synthetic_state(blocks: int, voxel_size_m: float, seed: int = 0) -> MemoryState:
+    """A map of ``blocks`` floor blocks, one labelled voxel layer each, regions of 4 x 4 blocks."""
+    rng = np.random.default_rng(seed)
+    side = int(np.ceil(np.sqrt(blocks)))
+    index = np.arange(blocks)
+    keys = np.stack([index % side, index // side, np.zeros(blocks, np.int64)], axis=1).astype(np.int32)
+    tiles_x = -(-side // OBJECT_TILE_BLOCKS)
+    region = (keys[:, 1] // OBJECT_TILE_BLOCKS) * tiles_x + keys[:, 0] // OBJECT_TILE_BLOCKS + 1
+    n_regions = int(region.max())
+    res, slots = 8, 64
+    tsdf = np.ones((blocks, res**3), np.float32)
+    tsdf[:, :slots] = 0.0  # the z = 0 layer of each block is the surface
+    weight = np.zeros((blocks, res**3), np.float32)
+    weight[:, : 2 * slots] = 1.0
+    prototypes = _RandomText().encode([f"category {k}" for k in range(PROTOTYPES)])
+    embeddings = prototypes[rng.integers(0, PROTOTYPES, n_regions)] + 0.3 * rng.normal(
+        size=(n_regions, 384)
+    ) / np.sqrt(384)
+    return MemoryState(
+        voxel_size_m=voxel_size_m,
+        block_resolution=res,
+        slots_per_block=slots,
+        embedding_dim=384,
+        block_keys=keys,
+        tsdf=tsdf,
+        weight=weight,
+        slot_local=np.tile(np.arange(slots, dtype=np.uint16), (blocks, 1)),
+        slot_label=np.repeat(region[:, None], slots, axis=1).astype(np.int32),
+        slot_confidence=np.ones((blocks, slots), np.float16),
+        region_embeddings=(embeddings / np.linalg.norm(embeddings, axis=1, keepdims=True)).astype(np.float32),
+        region_weight=np.ones(n_regions),
+        region_support=np.ones(n_regions, np.int64),
+        keyframe_poses=np.zeros((0, 4, 4)),
+    )
+
+
+def _query(blocks: int, queries: int) -> dict[str, Any]:
+    text = _RandomText()
+    config = MemoryConfig.model_validate(
+        {"tsdf": {"voxel_size_m": THESIS_VOXEL_SIZE_M, "block_count": blocks}}
+    )
+    rss_before = _rss_bytes()
+    core = MemoryCore(config, build_backend(config, text), text)
+    state = synthetic_state(blocks, THESIS_VOXEL_SIZE_M)
+    core.import_state(state)
+    del state
+    rss_after = _rss_bytes()
+    prompts = text.encode([f"category {k % PROTOTYPES}" for k in range(queries)])
+    core.query_embedding(prompts[0], 10)
+    wall, cpu, nodes, points = [], [], [], []
+    for embedding in prompts:
+        start, start_cpu = time.perf_counter(), time.process_time()
+        result = core.query_embedding(embedding, 10)
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+        nodes.append(len(result.nodes))
+        points.append(sum(n.n_points for n in result.nodes))
+    stats = core.stats()
+    return {
+        "median_ms": _median_ms(wall),
+        "median_cpu_ms": _median_ms(cpu),
+        "max_ms": round(1000.0 * max(wall), 2),
+        "nodes_median": statistics.median(nodes),
+        "points_in_nodes_median": statistics.median(points),
+        "regions": stats.regions,
+        "bytes_per_block": stats.bytes_per_block,
+        "bytes_held_per_allocated_block": round(stats.bytes_held / stats.blocks_used, 1),
+        "rss_gained_per_allocated_block": round((rss_after - rss_before) / blocks, 1),
+    }
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    import open3d as o3d
+
+    results: dict[str, Any] = {
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count(),
+            "cpus_usable": len(os.sched_getaffinity(0)),
+            "open3d": o3d.__version__,
+            "device": "CPU:0",
+        }
+    }
+    for voxel, label in ((0.05, "voxel_0.05m"), (THESIS_VOXEL_SIZE_M, "voxel_thesis")):
+        for width, height in ((320, 240), (640, 480)):
+            results[f"integrate_{width}x{height}_{label}"] = _integrate(
+                args.scene_seed, width, height, voxel, args.frames
+            )
+    for width, height in ((320, 240), (640, 480)):
+        results[f"compression_{width}x{height}"] = _compression(args.scene_seed, width, height, args.frames)
+    for blocks in args.blocks:
+        results[f"query_{blocks}_blocks"] = _query(blocks, args.queries)
+    thesis_per_block = THESIS_BYTES / THESIS_BLOCKS
+    largest = results[f"query_{max(args.blocks)}_blocks"]
+    results["memory_per_block"] = {
+        "thesis_bytes_per_block": round(thesis_per_block, 1),
+        "bytes_per_block": largest["bytes_per_block"],
+        "ratio_to_thesis": round(largest["bytes_per_block"] / thesis_per_block, 4),
+        "held_ratio_to_thesis": round(largest["bytes_held_per_allocated_block"] / thesis_per_block, 4),
+    }
+    results["targets_met"] = {
+        "bytes_per_block<=thesis/10": largest["bytes_per_block"] <= thesis_per_block / 10.0,
+        "query_ms<100_at_200k_blocks": results.get("query_200000_blocks", {}).get("median_ms", float("inf"))
+        < 100.0,
+    }
+    return results

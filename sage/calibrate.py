@@ -1,0 +1,357 @@
+"""``sage perception calibrate``: how the sim scorer and sim detector behave over many simulated views.
+
+The sensor models of DESIGN.md 5.3 are only useful if their outputs look like a real detector's and a
+real BLIP-2's: confident on true targets, sometimes fooled by similar categories, rarely by unrelated
+ones, and a scorer whose similarity rises as the robot nears a target. This command renders random
+views of generated scenes (half of them turned toward a random object, so that objects are seen at
+all distances), runs both sim backends with every category of the scene as the prompt, and reports:
+
+- detector: detection rate and confidence distribution of visible instances that are the target, a
+  similar distractor (text cosine with the prompt at or above ``--similar-cosine``) or unrelated;
+  detection rate of targets against distance; hallucinations per frame;
+- scorer: similarity against the distance from the camera to the nearest target instance, split by
+  whether a target is in view.
+
+Plots go to ``--out`` (docs/img by default); ``--json`` prints the summary. These are properties of the
+sensor models, not measurements of BLIP-2 or YOLO-E.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import logging
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+CLASSES = ("target", "similar", "unrelated")
+DISTANCE_EDGES_M = (0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 12.0)
+SOFT_THRESHOLD, HARD_THRESHOLD = 0.6, 0.8  # DESIGN.md section 6: candidate and confirmation
+
+
+@dataclass
+class Samples:
+    """Raw per-instance and per-frame records gathered over the views."""
+
+    instance_class: list[str] = field(default_factory=list)
+    instance_detected: list[bool] = field(default_factory=list)
+    instance_confidence: list[float] = field(default_factory=list)
+    instance_distance_m: list[float] = field(default_factory=list)
+    hallucinations: int = 0
+    detector_calls: int = 0
+    scorer_value: list[float] = field(default_factory=list)
+    scorer_distance_m: list[float] = field(default_factory=list)
+    scorer_target_visible: list[bool] = field(default_factory=list)
+    scorer_prompt: list[str] = field(default_factory=list)
+    frames: int = 0
+
+
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``calibrate`` under ``sage perception``."""
+    parser = subparsers.add_parser("calibrate", help="calibration report of the sim scorer and sim detector")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--out", type=Path, default=Path("docs/img"), help="folder for the plots")
+    parser.add_argument("--scenes", type=int, default=4, help="generated scenes (seeds from --seed on)")
+    parser.add_argument("--views", type=int, default=60, help="random views per scene")
+    parser.add_argument("--seed", type=int, default=0, help="first scene seed; also seeds the view sampler")
+    parser.add_argument(
+        "--similar-cosine",
+        type=float,
+        default=0.55,
+        help="prompt-category text cosine from which a non-target counts as a similar distractor",
+    )
+    parser.set_defaults(func=cmd_calibrate)
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """Gather samples, draw the plots, print the summary."""
+    samples = gather(args.scenes, args.views, args.seed, args.similar_cosine)
+    summary = summarise(samples)
+    summary["settings"] = {
+        "scenes": args.scenes,
+        "views_per_scene": args.views,
+        "seed": args.seed,
+        "similar_cosine": args.similar_cosine,
+    }
+    summary["plots"] = [str(p) for p in plot(samples, args.out)]
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(format_summary(summary))
+    return 0
+
+
+def gather(scenes: int, views: int, seed: int, similar_cosine: float) -> Samples:
+    """Render views, run both sim backends with each scene category as the prompt, record outcomes."""
+    from tqdm import tqdm
+
+    from sage.common.text_encoder import shared_text_encoder
+    from sage.services.detector.config import DetectorConfig
+    from sage.services.detector.core import DetectorCore, make_detector_backend
+    from sage.services.scorer.config import ScorerConfig
+    from sage.services.scorer.core import ScorerCore, make_scorer_backend
+    from sage.services.sim.config import SimConfig
+    from sage.services.sim.core import SimCore
+    from sage.services.sim.generator import generate_scene
+
+    encoder = shared_text_encoder()
+    scorer_config, detector_config = ScorerConfig(), DetectorConfig()
+    scorer = ScorerCore(scorer_config, make_scorer_backend(scorer_config))
+    detector = DetectorCore(detector_config, make_detector_backend(detector_config))
+    rng = np.random.default_rng(seed)
+    samples = Samples()
+    seq = 0
+    progress = tqdm(total=scenes * views, desc="views", unit="view")
+    for scene_seed in range(seed, seed + scenes):
+        scene = generate_scene(scene_seed)
+        sim = SimCore(scene, SimConfig(), scene_seed)
+        prompts = scene.categories()
+        index = {category: i for i, category in enumerate(prompts)}
+        embeddings = encoder.encode(prompts)
+        cosine = embeddings @ embeddings.T
+        centroids = {
+            c: np.array([i.centroid_xyz[:2] for i in sim.ground_truth.instances_of(c)]) for c in prompts
+        }
+        objects = np.array([o.centroid_xyz[:2] for o in sim.ground_truth.instances.values()])
+        for _ in range(views):
+            sim.reset()
+            x, y, _ = sim.base_pose()
+            if rng.random() < 0.5 and len(objects):
+                near = objects[np.linalg.norm(objects - (x, y), axis=1) < 8.0]
+                if len(near):
+                    tx, ty = near[rng.integers(len(near))]
+                    sim.reset((x, y, math.atan2(ty - y, tx - x)))
+            obs = sim.render_rgbd()
+            truth = obs.truth()
+            samples.frames += 1
+            camera_xy = obs.T_map_cam[:2, 3]
+            visible_categories = set(truth.categories.values())
+            for start in range(0, len(prompts), scorer_config.max_prompts):
+                chunk = prompts[start : start + scorer_config.max_prompts]
+                values = scorer.score(obs.rgb, chunk, truth)
+                for prompt, value in zip(chunk, values, strict=True):
+                    samples.scorer_value.append(float(value))
+                    samples.scorer_distance_m.append(
+                        float(np.linalg.norm(centroids[prompt] - camera_xy, axis=1).min())
+                    )
+                    samples.scorer_target_visible.append(prompt in visible_categories)
+                    samples.scorer_prompt.append(f"{scene_seed}:{prompt}")
+            distances = _instance_distances(obs.depth, obs.instance_ids, truth.categories)
+            for prompt in prompts:
+                result = detector.detect(obs.rgb, obs.depth, obs.K, obs.T_map_cam, prompt, truth, seq)
+                seq += 1
+                samples.detector_calls += 1
+                truth_ids = result.detections.truth_ids
+                assert truth_ids is not None  # the sim backend always reports them
+                samples.hallucinations += int((truth_ids == 0).sum())
+                confidence = dict(zip(truth_ids.tolist(), result.detections.scores.tolist(), strict=True))
+                for instance_id, category in truth.categories.items():
+                    if category == prompt:
+                        kind = "target"
+                    elif cosine[index[prompt], index[category]] >= similar_cosine:
+                        kind = "similar"
+                    else:
+                        kind = "unrelated"
+                    samples.instance_class.append(kind)
+                    samples.instance_detected.append(instance_id in confidence)
+                    samples.instance_confidence.append(confidence.get(instance_id, 0.0))
+                    samples.instance_distance_m.append(distances.get(instance_id, math.nan))
+            progress.update()
+    progress.close()
+    return samples
+
+
+def _instance_distances(
+    depth: np.ndarray, ids: np.ndarray, categories: Mapping[int, str]
+) -> dict[int, float]:
+    """Median valid depth of each labelled instance in view (NaN when none of its pixels has depth)."""
+    out: dict[int, float] = {}
+    for instance_id in categories:
+        values = depth[(ids == instance_id) & (depth > 0)]
+        out[instance_id] = float(np.median(values)) if values.size else math.nan
+    return out
+
+
+def summarise(samples: Samples) -> dict[str, Any]:
+    """Detection rates, confidence quantiles and scorer-distance medians as a JSON-able dict."""
+    kinds = np.array(samples.instance_class)
+    detected = np.array(samples.instance_detected, dtype=bool)
+    confidence = np.array(samples.instance_confidence)
+    distance = np.array(samples.instance_distance_m)
+    detector: dict[str, Any] = {}
+    for kind in CLASSES:
+        mine = kinds == kind
+        conf = confidence[mine & detected]
+        detector[kind] = {
+            "instances": int(mine.sum()),
+            "detection_rate": float(detected[mine].mean()) if mine.any() else None,
+            "above_soft_threshold_rate": float((confidence[mine] >= SOFT_THRESHOLD).mean())
+            if mine.any()
+            else None,
+            "above_hard_threshold_rate": float((confidence[mine] >= HARD_THRESHOLD).mean())
+            if mine.any()
+            else None,
+            "confidence_p10_p50_p90": [float(q) for q in np.quantile(conf, [0.1, 0.5, 0.9])]
+            if conf.size
+            else None,
+        }
+    targets = kinds == "target"
+    detector["target_detection_rate_by_distance_m"] = _binned(
+        distance[targets], detected[targets].astype(float)
+    )
+    detector["hallucinations_per_call"] = samples.hallucinations / max(1, samples.detector_calls)
+    value = np.array(samples.scorer_value)
+    near = np.array(samples.scorer_distance_m)
+    visible = np.array(samples.scorer_target_visible, dtype=bool)
+    scorer = {
+        "median_when_target_visible": float(np.median(value[visible])) if visible.any() else None,
+        "median_when_target_not_visible": float(np.median(value[~visible])) if (~visible).any() else None,
+        "median_by_distance_to_nearest_target_m": _binned(near, value, statistic=np.median),
+        "spearman_similarity_vs_distance": _spearman(value, near),
+        "spearman_per_scene_prompt_median": _median_spearman_per_group(value, near, samples.scorer_prompt),
+    }
+    return {"frames": samples.frames, "detector": detector, "scorer": scorer}
+
+
+def _binned(x: np.ndarray, y: np.ndarray, statistic: Any = np.mean) -> list[dict[str, Any]]:
+    out = []
+    for low, high in itertools.pairwise(DISTANCE_EDGES_M):
+        mine = (x >= low) & (x < high)
+        out.append(
+            {
+                "from_m": low,
+                "to_m": high,
+                "n": int(mine.sum()),
+                "value": float(statistic(y[mine])) if mine.any() else None,
+            }
+        )
+    return out
+
+
+def _spearman(a: np.ndarray, b: np.ndarray) -> float | None:
+    if len(a) < 3:
+        return None
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(a, b).statistic)
+
+
+def _median_spearman_per_group(a: np.ndarray, b: np.ndarray, groups: list[str]) -> float | None:
+    """Median over groups of the within-group rank correlation: prompts differ in baseline, and the
+    value map compares one prompt's similarity across views, not prompts with each other."""
+    labels = np.array(groups)
+    values = [_spearman(a[labels == g], b[labels == g]) for g in sorted(set(groups))]
+    finite = [v for v in values if v is not None and math.isfinite(v)]
+    return float(np.median(finite)) if finite else None
+
+
+def plot(samples: Samples, out: Path) -> list[Path]:
+    """Three figures: detector confidences by class, target detection rate by distance, scorer vs distance."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    kinds = np.array(samples.instance_class)
+    detected = np.array(samples.instance_detected, dtype=bool)
+    confidence = np.array(samples.instance_confidence)
+    distance = np.array(samples.instance_distance_m)
+    paths = []
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    bins = [k / 40 for k in range(41)]
+    for kind, colour in zip(CLASSES, ("tab:green", "tab:orange", "tab:grey"), strict=True):
+        mine = kinds == kind
+        if not mine.any():
+            continue
+        rate = detected[mine].mean()
+        ax.hist(
+            confidence[mine & detected],
+            bins=bins,
+            density=bool((mine & detected).any()),
+            alpha=0.55,
+            color=colour,
+            label=f"{kind}: detected in {rate:.0%} of {mine.sum()} views",
+        )
+    for threshold in (SOFT_THRESHOLD, HARD_THRESHOLD):
+        ax.axvline(threshold, color="k", linestyle="--", linewidth=0.8)
+    ax.set_xlabel("detector confidence (detected instances)")
+    ax.set_ylabel("density")
+    ax.set_title("sim detector: confidence by instance class (dashed: 0.6 candidate, 0.8 confirm)")
+    ax.legend(fontsize=8)
+    paths.append(_save(fig, out / "detector_confidence.png"))
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    targets = kinds == "target"
+    for kind, colour in zip(CLASSES, ("tab:green", "tab:orange", "tab:grey"), strict=True):
+        mine = kinds == kind
+        rows = _binned(distance[mine], detected[mine].astype(float))
+        centres = [(r["from_m"] + r["to_m"]) / 2 for r in rows if r["value"] is not None]
+        ax.plot(centres, [r["value"] for r in rows if r["value"] is not None], "o-", color=colour, label=kind)
+    ax.set_xlabel("median depth of the instance in view (m)")
+    ax.set_ylabel("detection rate")
+    ax.set_ylim(0, 1)
+    ax.set_title(f"sim detector: detection rate against distance ({int(targets.sum())} target views)")
+    ax.legend(fontsize=8)
+    paths.append(_save(fig, out / "detector_rate_vs_distance.png"))
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    value = np.array(samples.scorer_value)
+    near = np.array(samples.scorer_distance_m)
+    visible = np.array(samples.scorer_target_visible, dtype=bool)
+    ax.scatter(near[~visible], value[~visible], s=3, alpha=0.25, color="tab:grey", label="no target in view")
+    ax.scatter(near[visible], value[visible], s=3, alpha=0.4, color="tab:green", label="a target in view")
+    rows = _binned(near, value, statistic=np.median)
+    ax.plot(
+        [(r["from_m"] + r["to_m"]) / 2 for r in rows if r["value"] is not None],
+        [r["value"] for r in rows if r["value"] is not None],
+        "k-o",
+        label="median",
+    )
+    ax.set_xlabel("distance from the camera to the nearest target instance (m)")
+    ax.set_ylabel("scorer similarity")
+    ax.set_title("sim scorer: similarity against distance to the nearest target")
+    ax.legend(fontsize=8, markerscale=3)
+    paths.append(_save(fig, out / "scorer_vs_distance.png"))
+    return paths
+
+
+def _save(fig: Any, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    log.info("wrote %s", path)
+    return path
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """A short human-readable version of the summary."""
+    lines = [f"{summary['frames']} views"]
+    for kind in CLASSES:
+        entry = summary["detector"][kind]
+        if entry["instances"]:
+            lines.append(
+                f"detector {kind:9s}: {entry['instances']:6d} instance views, detected {entry['detection_rate']:.1%}, "
+                f">= 0.6 {entry['above_soft_threshold_rate']:.1%}, >= 0.8 {entry['above_hard_threshold_rate']:.1%}"
+            )
+    lines.append(f"detector hallucinations per call: {summary['detector']['hallucinations_per_call']:.3f}")
+    scorer = summary["scorer"]
+    lines.append(
+        f"scorer median: target in view {scorer['median_when_target_visible']:.3f}, "
+        f"not in view {scorer['median_when_target_not_visible']:.3f}, "
+        f"Spearman vs distance {scorer['spearman_similarity_vs_distance']:.2f} "
+        f"(median within one scene and prompt {scorer['spearman_per_scene_prompt_median']:.2f})"
+    )
+    lines.append("plots: " + ", ".join(summary["plots"]))
+    return "\n".join(lines)

@@ -1,0 +1,167 @@
+service: coordinator
+description: >-
+  Exploration and decision making (thesis sections 3.2, 3.5, 3.6): the task's exploration map ray cast
+  from the recorded poses, the inflated map, frontiers (algorithm 1), the per-prompt value map (algorithm
+  4), frontier scores (algorithms 2, 3), three relevance maps, exploration-memory weighting (eqs. 26 to
+  32), weighted Noisy-OR detection fusion (eqs. 33 to 38) and the search behavior tree (appendix A).
+  Runs on the CPU; follows the liveliness of scorer, detector and memory and fuses without a source
+  that is gone.
+inputs:
+  - key: sage/<robot>/map/occupancy
+    message: sage.OccupancyGrid
+    description: the SLAM grid (int8 -1 unknown, 0 free, 100 occupied); every map of the coordinator lives on it
+  - key: sage/<robot>/state/pose
+    message: sage.PoseStamped
+    description: base pose in the map frame; recorded for the exploration map while a task runs
+  - key: sage/<robot>/scorer/similarity
+    message: sage.Similarity
+    description: one cosine similarity per prompt with the frame's camera pose; updates the value map
+  - key: sage/<robot>/detector/nodes
+    message: sage.NodeArray
+    description: detection graph nodes of one frame (instance id, map-frame centroid, mean confidence)
+  - key: sage/<robot>/detector/overlay
+    message: sage.Image
+    description: newest detector overlay, saved with the result when a target is confirmed (capture)
+  - key: sage/<robot>/alive/**
+    message: liveliness
+    description: presence of scorer, detector and memory; a source that is gone is dropped from fusion
+outputs:
+  - key: sage/<robot>/task/prompt
+    message: sage.TaskPrompt
+    description: the task's target prompt and zero-shot value-map prompt (latest kept for late joiners)
+  - key: sage/<robot>/search/status
+    message: sage.SearchStatus
+    description: phase, outcome, goal, best scores, elapsed time and sources alive, while a search runs
+queryables:
+  - key: sage/<robot>/search/start
+    request: sage.SearchRequest
+    reply: sage.SearchAccepted
+    description: start a search (prompt, optional zero-shot prompt, time limit, soft and hard thresholds)
+  - key: sage/<robot>/search/cancel
+    request: sage.TaskRef
+    reply: sage.Ack
+    description: cancel the running search; its navigation goal is cancelled
+  - key: sage/<robot>/search/status
+    request: sage.TaskRef
+    reply: sage.SearchStatus
+    description: the current or last search's status
+  - key: sage/<robot>/search/result
+    request: sage.TaskRef
+    reply: sage.SearchResult
+    description: how a finished search ended (outcome, reason, poses, path length, target, image)
+uses:
+  - key: sage/<robot>/nav/goto
+    request: sage.NavGoal
+    reply: sage.NavResult
+    description: navigate_to_pose for exploration goals and approach poses
+  - key: sage/<robot>/nav/spin
+    request: sage.NavSpin
+    reply: sage.NavResult
+    description: in-place spins for observation and realignment
+  - key: sage/<robot>/nav/cancel
+    request: sage.Empty
+    reply: sage.Ack
+    description: cancel the running navigation request (a preempted goal or spin)
+  - key: sage/<robot>/memory/query
+    request: sage.MemoryQuery
+    reply: sage.MemoryReply
+    description: memory graph nodes for the target prompt, every coordinator.behavior.memory_query_period_s
+config:
+  coordinator.robot_radius_m: {default: 0.18, description: 'base radius (DESIGN.md section 5.4)'}
+  coordinator.safety_margin_m: {default: 0.07, description: 'added to the radius for the inflated map and approach poses (0.25 m total)'}
+  coordinator.exploration_map.hfov_deg: {default: 79.0, description: 'camera horizontal field of view'}
+  coordinator.exploration_map.max_range_m: {default: 7.0, description: 'how far a recorded pose counts as seen (DESIGN.md ''sight horizon'' 7 to 10 m)'}
+  coordinator.exploration_map.footprint_radius_m: {default: 0.5, description: 'cells this close to a recorded pose count as explored: the camera cannot see the floor beside the base, but the base has been there (our choice; without it, holes around the robot''s own path become frontiers)'}
+  coordinator.exploration_map.pose_min_translation_m: {default: 0.05, description: 'a pose is recorded once the base moved this far since the last one'}
+  coordinator.exploration_map.pose_min_rotation_deg: {default: 5.0, description: '... or turned this far; keeps the recorded set small at 10 Hz poses'}
+  coordinator.frontiers.min_cluster_cells: {default: 5, description: 'N_min of algorithm 1'}
+  coordinator.frontiers.max_cluster_cells: {default: 500, description: 'N_max of algorithm 1'}
+  coordinator.frontiers.match_distance_m: {default: 0.5, description: 'd_match for keeping frontier ids over time'}
+  coordinator.frontiers.value_query_radius_m: {default: 0.3, description: 'r of algorithm 2 (max-pooling radius)'}
+  coordinator.frontiers.score_floor: {default: 0.02, description: 'lower bound of a frontier''s score before eq. 31 (author''s implementation), so that proximity still ranks frontiers when the value map is empty or the scorer is down'}
+  coordinator.value_map.hfov_deg: {default: 79.0, description: 'camera horizontal field of view'}
+  coordinator.value_map.max_range_m: {default: 10.0, description: 'cells farther than this are not updated'}
+  coordinator.value_map.confidence_sharpness: {default: 4.0, description: 'eq. 13 uses sigma = (hfov / 2) / sharpness (author''s implementation)'}
+  coordinator.value_map.update_gain: {default: 0.01, description: 'alpha of eq. 14 (DESIGN.md: to be tuned)'}
+  coordinator.value_map.decay: {default: 0.999, description: 'lambda of eq. 15; 1.0 is used while observing (spinning in place)'}
+  coordinator.value_map.decay_min_translation_m: {default: 0.05, description: 'delta_move of algorithm 4: one decay step per this much travel'}
+  coordinator.relevance.exploration.hfov_deg: {default: 70.0, description: 'field of view that accumulates relevance'}
+  coordinator.relevance.exploration.max_range_m: {default: 3.0, description: 'cells farther than this accumulate nothing'}
+  coordinator.relevance.exploration.radial_sharpness: {default: 0.2, description: 'sigma_r of eq. 39 = max_range_m * radial_sharpness'}
+  coordinator.relevance.exploration.angular_sharpness: {default: 0.1, description: 'sigma_theta of eq. 13 = hfov * angular_sharpness (author''s implementation)'}
+  coordinator.relevance.exploration.increment: {default: 0.5, description: 'relevance added per update at full weight'}
+  coordinator.relevance.exploration.decay: {default: 1.0, description: 'factor applied to the whole map per update'}
+  coordinator.relevance.exploration.update_rate_hz: {default: 10.0, description: 'updates per second of sim time, so increments do not depend on tick rate'}
+  coordinator.relevance.exploration.suppress_threshold: {default: 1.0, description: 'a node whose relevance is at or above this is suppressed'}
+  coordinator.relevance.exploration.max_value: {default: 2.0, description: 'relevance is clamped here so that decay can release a region in bounded time'}
+  coordinator.relevance.exploration.query_radius_m: {default: 0.5, description: 'a node''s relevance is the maximum within this radius (object centroids often sit inside an occupied footprint that rays never enter)'}
+  coordinator.relevance.exploration.exempt_min_score: {default: null, description: 'nodes whose own score is at or above this are never suppressed'}
+  coordinator.relevance.memory.hfov_deg: {default: 70.0, description: 'field of view that accumulates relevance'}
+  coordinator.relevance.memory.max_range_m: {default: 3.5, description: 'cells farther than this accumulate nothing'}
+  coordinator.relevance.memory.radial_sharpness: {default: 0.5, description: 'sigma_r of eq. 39 = max_range_m * radial_sharpness'}
+  coordinator.relevance.memory.angular_sharpness: {default: 0.2, description: 'sigma_theta of eq. 13 = hfov * angular_sharpness (author''s implementation)'}
+  coordinator.relevance.memory.increment: {default: 0.03, description: 'relevance added per update at full weight'}
+  coordinator.relevance.memory.decay: {default: 0.999, description: 'factor applied to the whole map per update'}
+  coordinator.relevance.memory.update_rate_hz: {default: 10.0, description: 'updates per second of sim time, so increments do not depend on tick rate'}
+  coordinator.relevance.memory.suppress_threshold: {default: 1.0, description: 'a node whose relevance is at or above this is suppressed'}
+  coordinator.relevance.memory.max_value: {default: 2.0, description: 'relevance is clamped here so that decay can release a region in bounded time'}
+  coordinator.relevance.memory.query_radius_m: {default: 0.5, description: 'a node''s relevance is the maximum within this radius (object centroids often sit inside an occupied footprint that rays never enter)'}
+  coordinator.relevance.memory.exempt_min_score: {default: null, description: 'nodes whose own score is at or above this are never suppressed'}
+  coordinator.relevance.detection.hfov_deg: {default: 70.0, description: 'field of view that accumulates relevance'}
+  coordinator.relevance.detection.max_range_m: {default: 3.5, description: 'cells farther than this accumulate nothing'}
+  coordinator.relevance.detection.radial_sharpness: {default: 0.5, description: 'sigma_r of eq. 39 = max_range_m * radial_sharpness'}
+  coordinator.relevance.detection.angular_sharpness: {default: 0.1, description: 'sigma_theta of eq. 13 = hfov * angular_sharpness (author''s implementation)'}
+  coordinator.relevance.detection.increment: {default: 0.015, description: 'relevance added per update at full weight'}
+  coordinator.relevance.detection.decay: {default: 0.999, description: 'factor applied to the whole map per update'}
+  coordinator.relevance.detection.update_rate_hz: {default: 10.0, description: 'updates per second of sim time, so increments do not depend on tick rate'}
+  coordinator.relevance.detection.suppress_threshold: {default: 1.0, description: 'a node whose relevance is at or above this is suppressed'}
+  coordinator.relevance.detection.max_value: {default: 2.0, description: 'relevance is clamped here so that decay can release a region in bounded time'}
+  coordinator.relevance.detection.query_radius_m: {default: 0.5, description: 'a node''s relevance is the maximum within this radius (object centroids often sit inside an occupied footprint that rays never enter)'}
+  coordinator.relevance.detection.exempt_min_score: {default: 0.8, description: 'nodes whose own score is at or above this are never suppressed'}
+  coordinator.costmap.inflation_radius_m: {default: 0.55, description: 'Nav2 inflation layer default'}
+  coordinator.costmap.cost_scaling_factor: {default: 3.0, description: 'Nav2 inflation layer default (1/m)'}
+  coordinator.fusion.variant: {default: all, description: 'Noisy-OR terms used (E4 ablation)'}
+  coordinator.fusion.beta: {default: 0.6, description: 'exploration weight beta of eqs. 31, 32'}
+  coordinator.fusion.alpha_prox: {default: 0.2, description: 'alpha_prox of eq. 27'}
+  coordinator.fusion.r_prox_m: {default: 5.0, description: 'r_prox of eq. 27'}
+  coordinator.fusion.r_cost_m: {default: 0.5, description: 'r_cost of eq. 28'}
+  coordinator.fusion.sigma_cost_m: {default: 0.25, description: 'sigma_c of eq. 29 (author''s code: r_cost / 2)'}
+  coordinator.fusion.lambda_cost: {default: 1.0, description: 'lambda_cost of eq. 30'}
+  coordinator.fusion.min_cost_weight: {default: 0.3, description: 'floor of eq. 30'}
+  coordinator.fusion.lambda_det: {default: 1.0, description: 'lambda_det of eq. 34'}
+  coordinator.fusion.lambda_map: {default: 1.0, description: 'lambda_map of eq. 34'}
+  coordinator.fusion.lambda_mem: {default: 1.0, description: 'lambda_mem of eq. 34'}
+  coordinator.fusion.r_value_m: {default: 1.0, description: 'r_v of eq. 35 (author''s code)'}
+  coordinator.fusion.sigma_mem_m: {default: 0.5, description: 'sigma_m of eq. 37'}
+  coordinator.fusion.memory_cutoff_sigmas: {default: 3.0, description: 'eq. 37 sums over memory nodes within this many sigma_m of the detection'}
+  coordinator.detection.soft_threshold: {default: 0.6, description: 'candidate threshold on s_fused'}
+  coordinator.detection.hard_threshold: {default: 0.8, description: 'confirmation threshold on s_fused'}
+  coordinator.detection.sustained_s: {default: 1.0, description: 'a candidate must stay above soft this long'}
+  coordinator.detection.max_gap_s: {default: 1.0, description: 'a track not observed for this long is no longer ''currently detected'''}
+  coordinator.detection.match_radius_m: {default: 0.5, description: 'observations this close join the same track'}
+  coordinator.detection.verify_timeout_s: {default: 2.0, description: 'time after realignment to receive a detection at the hard threshold'}
+  coordinator.detection.verify_radius_m: {default: 1.0, description: 'verifying observations must lie this close'}
+  coordinator.detection.max_attempts: {default: 2, description: 'approach attempts per track; a rejected track needs s_fused >= hard to retry'}
+  coordinator.behavior.approach_min_distance_m: {default: 0.5, description: 'ApproachPoseAdjustor ring, inner'}
+  coordinator.behavior.approach_max_distance_m: {default: 0.8, description: 'ApproachPoseAdjustor ring, outer: the success radius (1.0 m) less the navigation goal tolerance (0.15 m) and a margin'}
+  coordinator.behavior.approach_los_ignore_m: {default: 0.4, description: 'line-of-sight checks ignore this much next to an object (its own footprint)'}
+  coordinator.behavior.exploration_approach_radius_m: {default: 1.5, description: 'a frontier goal moves at most this far to a safe cell (author''s code)'}
+  coordinator.behavior.realign_tolerance_rad: {default: 0.1, description: 'no realignment spin below this error'}
+  coordinator.behavior.observe_half_range_rad: {default: 0.523, description: 'observation spin covers at least +-this'}
+  coordinator.behavior.sight_horizon_m: {default: 7.0, description: 'unobserved nodes this close are observed by spinning'}
+  coordinator.behavior.spin_min_travel_m: {default: 1.0, description: 'no new observation spin until the base moved this far (author''s code)'}
+  coordinator.behavior.max_spin_step_rad: {default: 2.0943951023931953, description: 'long spins are split into steps no larger than this, so no step is ambiguous'}
+  coordinator.behavior.blacklist_radius_m: {default: 0.5, description: 'nodes near a goal already reached or failed are not chosen again'}
+  coordinator.behavior.no_nodes_grace_s: {default: 2.0, description: '''no frontiers and no memory nodes'' must hold this long to end a task'}
+  coordinator.behavior.goto_timeout_s: {default: 120.0, description: 'a goto without a reply counts as failed'}
+  coordinator.behavior.spin_timeout_s: {default: 30.0, description: 'a spin without a reply counts as failed'}
+  coordinator.behavior.replan_period_s: {default: 1.0, description: 'how often a running exploration goal is reviewed'}
+  coordinator.behavior.switch_hysteresis: {default: 0.25, description: 'switch exploration goal only for a node scoring this much (relative) more'}
+  coordinator.behavior.memory_query_period_s: {default: 2.0, description: 'period of memory queries during a task'}
+  coordinator.behavior.top_k: {default: 10, description: 'memory retrieval top-k (DESIGN.md section 6)'}
+  coordinator.behavior.default_time_limit_s: {default: 300.0, description: 'time limit when a task names none'}
+  tick_rate_hz: {default: 5.0, description: 'behavior-tree ticks per second'}
+  status_rate_hz: {default: 2.0, description: 'search/status publications per second'}
+  nav_timeout_s: {default: 90.0, description: 'how long a goto may take before it counts as timeout'}
+  spin_timeout_s: {default: 30.0, description: 'how long a spin may take before it counts as timeout'}
+  memory_timeout_s: {default: 5.0, description: 'how long a memory query may take before it is given up'}

@@ -1,0 +1,199 @@
+"""The semantic value map (thesis section 3.2, algorithm 4, eqs. 13 to 15) and its queries (algorithm 2,
+eqs. 35 and 36).
+
+One value channel per prompt (the target prompt, and the zero-shot prompt when the task has one) and one
+confidence map shared by all channels, since confidence depends only on the viewing geometry. Each
+similarity sample updates only the cells visible from its camera pose (ray cast in the SLAM grid), so an
+update costs the area of one field of view, not the whole grid.
+
+The temporal decay of algorithm 4 multiplies the whole map. Doing that literally would touch every cell
+at every step, so the map is stored divided by the product of all decay factors so far (``_scale``):
+decaying is then one multiplication of that scalar, and a rare renormalisation keeps the numbers in range.
+Every value read from the map is the true, decayed value.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import ValueMapConfig
+from .grid import GridGeometry, disk_cells, remap
+from .visibility import VisibilityCaster
+
+_RENORMALISE_BELOW = 1e-3
+
+
+def angular_confidence(bearing_rad: np.ndarray, sigma_rad: float) -> np.ndarray:
+    """Thesis eq. 13: C_obs = exp(-1/2 (delta_theta / sigma)^2), confidence of a cell off the optical axis."""
+    return np.exp(-0.5 * np.square(np.asarray(bearing_rad) / sigma_rad))
+
+
+def fused_value(value: np.ndarray, c_obs: np.ndarray, similarity: float, gain: float) -> np.ndarray:
+    """Thesis eq. 14: V_t = V_{t-1} + alpha C_obs (s_t - V_{t-1}), the value moved toward the new score."""
+    return value + gain * c_obs * (similarity - value)
+
+
+def fused_confidence(confidence: np.ndarray, c_obs: np.ndarray, decay: float) -> np.ndarray:
+    """Thesis eq. 15: C_t = max(lambda C_{t-1}, C_obs), so strong past observations are not diluted."""
+    return np.maximum(decay * confidence, c_obs)
+
+
+class ValueMap:
+    """Per-prompt value channels and a shared confidence map on the SLAM grid."""
+
+    def __init__(self, config: ValueMapConfig) -> None:
+        self.config = config
+        self.sigma_rad = 0.5 * math.radians(config.hfov_deg) / config.confidence_sharpness
+        self.geometry: GridGeometry | None = None
+        self.n_channels = 1
+        self._value: np.ndarray | None = None
+        self._confidence: np.ndarray | None = None
+        self._scale = 1.0
+        self._decay_anchor: tuple[float, float] | None = None
+
+    def reset(self, n_channels: int) -> None:
+        """Clear every channel and the confidence (start of a new task)."""
+        if n_channels < 1:
+            raise ValueError(f"a value map needs at least one channel, got {n_channels}")
+        self.n_channels = n_channels
+        self._scale = 1.0
+        self._decay_anchor = None
+        if self.geometry is not None:
+            self._allocate(self.geometry)
+
+    def _allocate(self, geometry: GridGeometry) -> None:
+        self._value = np.zeros((self.n_channels, *geometry.shape), dtype=np.float32)
+        self._confidence = np.zeros(geometry.shape, dtype=np.float32)
+
+    def set_geometry(self, geometry: GridGeometry) -> None:
+        """Carry the map over when the SLAM grid grows or moves."""
+        if geometry == self.geometry:
+            return
+        if self.geometry is None or self._value is None or self._confidence is None:
+            self._allocate(geometry)
+        else:
+            self._value = remap(self._value, self.geometry, geometry, 0.0)
+            self._confidence = remap(self._confidence, self.geometry, geometry, 0.0)
+        self.geometry = geometry
+
+    def _motion_gated_decay(self, x_m: float, y_m: float, observing: bool) -> float:
+        """Algorithm 4 (a): the decay factor for this update, lambda after enough travel, else 1.
+
+        The travel is measured from the pose of the last decay, not of the last update, so that slow
+        motion sampled at a high rate still decays (once per ``decay_min_translation_m`` travelled).
+        While the behavior tree observes (spins in place) the factor is 1.0, as in the thesis' tree.
+        """
+        if observing:
+            return 1.0
+        if self._decay_anchor is None:
+            self._decay_anchor = (x_m, y_m)
+            return 1.0
+        if (
+            math.hypot(x_m - self._decay_anchor[0], y_m - self._decay_anchor[1])
+            > self.config.decay_min_translation_m
+        ):
+            self._decay_anchor = (x_m, y_m)
+            return self.config.decay
+        return 1.0
+
+    def update(
+        self,
+        occupancy: np.ndarray,
+        caster: VisibilityCaster,
+        similarities: np.ndarray,
+        x_m: float,
+        y_m: float,
+        yaw_rad: float,
+        observing: bool,
+    ) -> int:
+        """Algorithm 4: decay, visibility, confidence-weighted fusion. Returns the number of cells updated.
+
+        Similarities are clipped to [0, 1]: a negative cosine carries no evidence for the prompt, and the
+        fusion downstream (eq. 34) needs scores in [0, 1].
+        """
+        if self.geometry is None or self._value is None or self._confidence is None:
+            return 0
+        scores = np.clip(np.asarray(similarities, dtype=np.float64).reshape(-1), 0.0, 1.0)
+        if scores.size != self.n_channels:
+            raise ValueError(
+                f"expected {self.n_channels} similarity values (one per prompt), got {scores.size}"
+            )
+
+        decay = self._motion_gated_decay(x_m, y_m, observing)
+        previous_scale = self._scale
+        self._scale *= decay  # step (a) for every cell at once
+
+        cells = caster.cast(
+            occupancy,
+            self.geometry,
+            x_m,
+            y_m,
+            yaw_rad,
+            math.radians(self.config.hfov_deg),
+            self.config.max_range_m,
+        )
+        in_view = (cells.range_m >= self.geometry.resolution_m) & (
+            np.abs(cells.bearing_rad) <= 0.5 * math.radians(self.config.hfov_deg)
+        )
+        rows, cols = cells.rows[in_view], cells.cols[in_view]
+        c_obs = angular_confidence(cells.bearing_rad[in_view], self.sigma_rad)
+        previous_confidence = self._confidence[rows, cols] * previous_scale
+        update = (previous_confidence * decay + c_obs) > 0.0
+        rows, cols, c_obs, previous_confidence = (
+            rows[update],
+            cols[update],
+            c_obs[update],
+            previous_confidence[update],
+        )
+        for k in range(self.n_channels):
+            value = self._value[k, rows, cols] * self._scale
+            self._value[k, rows, cols] = (
+                fused_value(value, c_obs, float(scores[k]), self.config.update_gain) / self._scale
+            )
+        self._confidence[rows, cols] = fused_confidence(previous_confidence, c_obs, decay) / self._scale
+
+        if self._scale < _RENORMALISE_BELOW:
+            self._value *= self._scale
+            self._confidence *= self._scale
+            self._scale = 1.0
+        return int(rows.size)
+
+    def values(self, channel: int = 0) -> np.ndarray:
+        """A copy of one value channel (true, decayed values)."""
+        if self._value is None:
+            raise ValueError("the value map has no grid yet")
+        return self._value[channel] * np.float32(self._scale)
+
+    def confidence(self) -> np.ndarray:
+        """A copy of the confidence map (true, decayed values)."""
+        if self._confidence is None:
+            raise ValueError("the value map has no grid yet")
+        return self._confidence * np.float32(self._scale)
+
+    def max_score(self, xy_m: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """Algorithm 2 for N points: (max value within the radius, maximum over channels; observed flag).
+
+        A cell counts once it has been observed (confidence above zero); a point with no observed cell in
+        range is unobserved and scores 0. Taking the maximum over channels lets the zero-shot prompt ("a
+        door leading to a bed") and the target prompt both pull exploration.
+        """
+        n = xy_m.shape[0]
+        if self.geometry is None or self._value is None or self._confidence is None or n == 0:
+            return np.zeros(n), np.zeros(n, dtype=bool)
+        rows, cols, valid, _ = disk_cells(self.geometry, xy_m, radius_m)
+        observed = valid & (self._confidence[rows, cols] > 0.0)
+        values = np.where(observed[None], self._value[:, rows, cols], 0.0).max(axis=(0, 2)) * self._scale
+        return values.astype(np.float64), observed.any(axis=1)
+
+    def mean_value(self, xy_m: np.ndarray, radius_m: float, channel: int = 0) -> np.ndarray:
+        """Thesis eqs. 35 and 36: s_map = mean value over the observed cells within r_v (0 if none)."""
+        n = xy_m.shape[0]
+        if self.geometry is None or self._value is None or self._confidence is None or n == 0:
+            return np.zeros(n)
+        rows, cols, valid, _ = disk_cells(self.geometry, xy_m, radius_m)
+        observed = valid & (self._confidence[rows, cols] > 0.0)
+        total = np.where(observed, self._value[channel, rows, cols], 0.0).sum(axis=1) * self._scale
+        count = observed.sum(axis=1)
+        return np.where(count > 0, total / np.maximum(count, 1), 0.0)

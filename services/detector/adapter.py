@@ -1,0 +1,140 @@
+"""Zenoh adapter of the detector (``sage run detector``): frames and prompt in, 3D detection nodes out.
+
+The newest frame this replica owns (see :mod:`sage.common.replicas`: replicas split frames by
+sequence number) is detected at ``rate_hz``; the lifted nodes go out on ``detector/nodes`` and, at
+``overlay_rate_hz``, a JPEG with boxes and masks on ``detector/overlay``.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import threading
+import time
+from collections import deque
+from typing import ClassVar
+
+import numpy as np
+from PIL import Image as PilImage
+
+from sage.common.config import ServiceSettings
+from sage.common.replicas import ReplicaPartition
+from sage.common.schemas import GraphNode, Header, Image, NodeArray, RGBDFrame, TaskPrompt
+from sage.common.service import Service
+from sage.common.transport import LatestSubscriber
+from sage.services.detector.config import DetectorConfig
+from sage.services.detector.core import DetectionResult, DetectorCore, make_detector_backend
+from sage.services.detector.overlay import overlay
+
+log = logging.getLogger(__name__)
+
+RECENT_FRAMES = 500
+"""Sequence numbers of recently processed frames kept for ``sage ping`` (and the scaling test)."""
+
+
+class DetectorService(Service[DetectorConfig]):
+    name: ClassVar[str] = "detector"
+    config_model: ClassVar[type[ServiceSettings]] = DetectorConfig
+
+    def on_configure(self) -> None:
+        self.core = DetectorCore(self.config, make_detector_backend(self.config))
+        self._task: TaskPrompt | None = None
+        self._lock = threading.Lock()
+        t = self.transport
+        self._presence = t.presence()
+        self._partition = ReplicaPartition(self._presence, self.name, self.config.instance)
+        self._frames: LatestSubscriber[RGBDFrame] = LatestSubscriber("sensors/rgbd", self.metrics)
+        t.subscribe("sensors/rgbd", RGBDFrame, self._on_frame)
+        t.subscribe("task/prompt", TaskPrompt, self._on_prompt, fetch_latched=True)
+        self._pub_nodes = t.publisher("detector/nodes")
+        self._pub_overlay = t.publisher("detector/overlay")
+        self._last_overlay = 0.0
+        self._seq = 0
+        self.processed_frames: deque[int] = deque(maxlen=RECENT_FRAMES)
+
+    def on_activate(self) -> None:
+        self.add_loop("detect", self.config.rate_hz, self._detect)
+
+    def on_deactivate(self) -> None:
+        self._presence.close()
+
+    def health_detail(self) -> dict[str, object]:
+        index, count = self._partition.share()
+        return {
+            "backend": self.config.backend,
+            "device": self.core.backend.device,
+            "replica": f"{index}/{count}",
+            "recent_frames": list(self.processed_frames),
+        }
+
+    def _on_frame(self, frame: RGBDFrame) -> None:
+        if self._partition.owns(frame.header.seq):
+            self._frames.offer(frame)
+
+    def _on_prompt(self, prompt: TaskPrompt) -> None:
+        with self._lock:
+            self._task = prompt
+
+    def _detect(self) -> None:
+        with self._lock:
+            task = self._task
+        frame = self._frames.take()
+        if task is None or frame is None:
+            return
+        try:
+            with self.metrics.stage("detect"):
+                result = self.core.detect(
+                    frame.rgb,
+                    frame.depth,
+                    frame.intrinsics.K,
+                    frame.T_map_cam,
+                    task.prompt,
+                    frame.sim_truth(),
+                    frame.header.seq,
+                )
+        except ValueError as exc:
+            self.metrics.message_rejected(self.transport.key("sensors/rgbd"), "invalid")
+            log.warning("frame %d not detected: %s", frame.header.seq, exc)
+            return
+        self.processed_frames.append(frame.header.seq)
+        self._seq += 1
+        header = Header(robot_id=self.config.robot_id, stamp_s=frame.header.stamp_s, seq=self._seq)
+        nodes = [
+            GraphNode(
+                id=n.instance_id,
+                position=(float(n.centroid[0]), float(n.centroid[1]), float(n.centroid[2])),
+                score=float(n.confidence),
+                source="detection",
+                instance_id=n.instance_id,
+                n_points=n.n_points,
+                s_det=float(n.confidence),
+            )
+            for n in result.nodes
+        ]
+        self._pub_nodes(
+            NodeArray(
+                header=header,
+                task_id=task.task_id,
+                prompt=task.prompt,
+                nodes=nodes,
+                frame_seq=frame.header.seq,
+            )
+        )
+        now = time.monotonic()
+        if now - self._last_overlay >= 1.0 / self.config.overlay_rate_hz:
+            self._last_overlay = now
+            self._pub_overlay(self._overlay(header, frame.rgb, result))
+        self.metrics.update_gpu_memory()
+
+    def _overlay(self, header: Header, rgb: np.ndarray, result: DetectionResult) -> Image:
+        with self.metrics.stage("overlay"):
+            picture = overlay(rgb, result)
+            buffer = io.BytesIO()
+            PilImage.fromarray(picture).save(buffer, format="JPEG", quality=self.config.overlay_jpeg_quality)
+        return Image(
+            header=header,
+            encoding="jpeg",
+            width=picture.shape[1],
+            height=picture.shape[0],
+            data=buffer.getvalue(),
+        )

@@ -1,0 +1,223 @@
+"""Zenoh adapter of the memory (``sage run memory``): keyframes in, text queries answered.
+
+The memory needs nothing but a Zenoh endpoint, so it can run on another machine (remote offload,
+docs/operations.md). It takes the newest frame at ``integrate_rate_hz`` (the core's keyframe gate
+decides what is integrated), answers ``memory/query`` with memory graph nodes, and administers itself
+through ``memory/{save,load,clear,stats}``. Automatic snapshots go to ``snapshot.directory``, and the
+newest valid one is restored at start.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from pathlib import Path
+from typing import ClassVar, Literal
+
+from pydantic import Field
+
+from sage.common.config import ServiceSettings
+from sage.common.errors import CodecError, ErrorCode, SageError
+from sage.common.frame_compression import decompress_rgbd
+from sage.common.schemas import (
+    Ack,
+    CompressedRGBDFrame,
+    Empty,
+    GraphNode,
+    MemoryPath,
+    MemoryQuery,
+    MemoryReply,
+    MemoryStats,
+    RGBDFrame,
+)
+from sage.common.service import Service
+from sage.common.text_encoder import shared_text_encoder
+from sage.common.transport import LatestSubscriber
+from sage.services.memory.config import MemoryConfig
+from sage.services.memory.core import MemoryCore
+from sage.services.memory.embedding import build_backend
+
+log = logging.getLogger(__name__)
+
+
+class MemoryServiceConfig(MemoryConfig):
+    """The memory core's config plus the service's loop rate."""
+
+    input: Literal["rgbd", "compressed"] = Field(
+        default="rgbd",
+        description="sensors/rgbd, or sensors/rgbd_compressed (lossless depth) for a remote memory",
+    )
+    integrate_rate_hz: float = Field(
+        default=2.0, gt=0.0, le=100.0, description="frames offered to the keyframe gate per second"
+    )
+
+
+class MemoryService(Service[MemoryServiceConfig]):
+    name: ClassVar[str] = "memory"
+    config_model: ClassVar[type[ServiceSettings]] = MemoryServiceConfig
+
+    def on_configure(self) -> None:
+        text = shared_text_encoder()
+        self.core = MemoryCore(self.config, build_backend(self.config, text), text)
+        self._lock = threading.Lock()
+        snap = self.config.snapshot
+        if snap.directory is not None and snap.restore_on_start:
+            with self._lock:
+                self.core.restore_latest(snap.directory)
+        t = self.transport
+        self._frames: LatestSubscriber[RGBDFrame] = LatestSubscriber("sensors/rgbd", self.metrics)
+        if self.config.input == "compressed":
+            t.subscribe("sensors/rgbd_compressed", CompressedRGBDFrame, self._on_compressed)
+        else:
+            t.subscribe("sensors/rgbd", RGBDFrame, self._frames.offer)
+        t.serve("memory/query", MemoryQuery, self._query)
+        t.serve("memory/save", MemoryPath, self._save)
+        t.serve("memory/load", MemoryPath, self._load)
+        t.serve("memory/clear", Empty, self._clear)
+        t.serve("memory/stats", Empty, lambda _: self._stats())
+        self._export_stats()
+
+    def on_activate(self) -> None:
+        self.add_loop("integrate", self.config.integrate_rate_hz, self._integrate)
+
+    def health_detail(self) -> dict[str, object]:
+        stats = self._stats()
+        return {
+            "blocks_used": stats.blocks_used,
+            "block_budget": stats.block_budget,
+            "regions": stats.regions,
+            "keyframes": stats.keyframes_integrated,
+            "device": stats.device,
+        }
+
+    # -- integration -----------------------------------------------------------------------------------
+    def _on_compressed(self, message: CompressedRGBDFrame) -> None:
+        try:
+            with self.metrics.stage("decompress"):
+                frame = decompress_rgbd(message)
+        except ValueError as exc:
+            raise CodecError(ErrorCode.INVALID, f"compressed frame {message.header.seq}: {exc}") from exc
+        self.metrics.set_gauge(
+            "sage_memory_frame_bytes",
+            "Bytes of the last compressed frame received",
+            float(len(message.rgb) + len(message.depth) + len(message.truth_ids)),
+        )
+        self._frames.offer(frame)
+
+    def _integrate(self) -> None:
+        frame = self._frames.take()
+        if frame is None:
+            return
+        try:
+            with self._lock, self.metrics.stage("integrate"):
+                result = self.core.integrate(
+                    frame.rgb,
+                    frame.depth,
+                    frame.intrinsics.K,
+                    frame.T_map_cam,
+                    frame.header.stamp_s,
+                    frame.sim_truth(),
+                )
+        except ValueError as exc:
+            self.metrics.message_rejected(self.transport.key("sensors/rgbd"), "invalid")
+            log.warning("frame %d not integrated: %s", frame.header.seq, exc)
+            return
+        if result.accepted:
+            self._export_stats()
+        directory = self.config.snapshot.directory
+        if directory is not None:
+            with self._lock, self.metrics.stage("snapshot"):
+                self.core.maybe_snapshot(time.monotonic(), directory)
+
+    def _export_stats(self) -> None:
+        stats = self._stats()
+        m = self.metrics
+        m.set_gauge("sage_memory_blocks_used", "TSDF blocks allocated", stats.blocks_used)
+        m.set_gauge("sage_memory_block_budget", "TSDF block budget", stats.block_budget)
+        m.set_gauge(
+            "sage_memory_budget_exhausted",
+            "1 when the block budget is exhausted",
+            float(stats.budget_exhausted),
+        )
+        m.set_gauge("sage_memory_regions", "Semantic regions in the dictionary", stats.regions)
+        m.set_gauge("sage_memory_bytes_held", "Bytes held by the volume and the regions", stats.bytes_held)
+        m.set_gauge("sage_memory_keyframes", "Keyframes integrated since start", stats.keyframes_integrated)
+        m.update_gpu_memory()
+
+    # -- requests --------------------------------------------------------------------------------------
+    def _query(self, request: MemoryQuery) -> MemoryReply:
+        start = time.perf_counter()
+        try:
+            with self._lock, self.metrics.stage("query"):
+                result = self.core.query(request.prompt, request.top_k, request.with_points)
+        except ValueError as exc:
+            raise SageError(ErrorCode.BAD_REQUEST, str(exc)) from exc
+        nodes = [
+            GraphNode(
+                id=n.id,
+                position=n.position,
+                score=min(1.0, max(0.0, n.score)),
+                source="memory",
+                observed=n.observed,
+                n_points=n.n_points,
+                s_mem=min(1.0, max(0.0, n.score)),
+            )
+            for n in result.nodes
+        ]
+        return MemoryReply(
+            prompt=request.prompt,
+            nodes=nodes,
+            points=result.points if request.with_points else None,
+            point_scores=result.point_scores if request.with_points else None,
+            latency_s=time.perf_counter() - start,
+        )
+
+    def _snapshot_dir(self) -> Path:
+        directory = self.config.snapshot.directory
+        if directory is None:
+            raise SageError(ErrorCode.BAD_REQUEST, "no path given and snapshot.directory is not configured")
+        return Path(directory)
+
+    def _save(self, request: MemoryPath) -> Ack:
+        """Save to ``path``, or as the next numbered snapshot of the snapshot folder."""
+        with self._lock, self.metrics.stage("save"):
+            info = self.core.save(request.path) if request.path else self.core.save_next(self._snapshot_dir())
+        return Ack(message=f"saved {info.path}")
+
+    def _load(self, request: MemoryPath) -> Ack:
+        """Load ``path``, or the newest valid snapshot of the snapshot folder; the memory is unchanged on error."""
+        try:
+            with self._lock, self.metrics.stage("load"):
+                info = (
+                    self.core.load(request.path)
+                    if request.path
+                    else self.core.restore_latest(self._snapshot_dir())
+                )
+        except (OSError, ValueError) as exc:
+            raise SageError(ErrorCode.FAILED, f"cannot load {request.path or 'a snapshot'}: {exc}") from exc
+        if info is None:
+            raise SageError(ErrorCode.NOT_FOUND, f"no valid snapshot in {self._snapshot_dir()}")
+        self._export_stats()
+        return Ack(message=f"loaded {info.path}")
+
+    def _clear(self, _: Empty) -> Ack:
+        with self._lock:
+            self.core.clear()
+        self._export_stats()
+        return Ack(message="memory cleared")
+
+    def _stats(self) -> MemoryStats:
+        with self._lock:
+            s = self.core.stats()
+        return MemoryStats(
+            keyframes_integrated=s.keyframes_integrated,
+            frames_received=s.frames_received,
+            blocks_used=s.blocks_used,
+            block_budget=s.block_budget,
+            budget_exhausted=s.budget_exhausted,
+            regions=s.regions,
+            bytes_held=s.bytes_held,
+            device=s.device,
+            last_snapshot=s.last_snapshot,
+        )

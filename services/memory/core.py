@@ -1,0 +1,544 @@
+"""The memory core: persistent semantic 3D mapping and retrieval (thesis section 3.3, OpenFusion).
+
+Integration of a keyframe (:meth:`MemoryCore.integrate`):
+
+1. the pose gate drops frames from viewpoints the map already has (:mod:`.keyframes`);
+2. the embedding backend segments the image and embeds each segment (:mod:`.embedding`);
+3. the depth image is fused into the TSDF volume, within the block budget (:mod:`.volume`);
+4. the map's regions are rendered at the keyframe's pose: every valid pixel is lifted to its surface
+   voxel and reads that voxel's region id, giving a region id image (:mod:`.semantics`);
+5. segments are associated with the rendered regions by IoU and embedding similarity through a linear
+   assignment; matched regions fuse the segment's embedding, the others become new regions
+   (:mod:`.association`, :mod:`.regions`);
+6. every pixel's voxel takes the region of its segment by a confidence-weighted winner-take-all vote.
+
+Step 4 reads labels at the surface the keyframe observes instead of ray casting the TSDF: after step 3
+that surface is the TSDF's zero crossing seen from this pose, so both render the same voxels where the
+map and the frame agree. Open3D 0.20's ``VoxelBlockGrid.ray_cast`` cannot render custom attributes,
+costs 38 ms at 320x240 on the CPU against about 5 ms for the lookup, and on the CPU it drops tiles of
+its range map (10 to 25 % of the pixels, differently from run to run), which would make association
+non-deterministic.
+
+A query (:meth:`MemoryCore.query`) ranks regions by cosine similarity with the prompt, gathers the
+labelled voxels of the top-k regions through a (block, region) index (it reads only the blocks of
+those regions), scores each point by its region's similarity mapped to [0, 1], groups the regions by
+embedding similarity (the thesis's instance-aware grouping) and turns each group's points into graph
+nodes (:mod:`.clustering`, thesis eq. 16 to 20). A labelled voxel is the voxel nearest to
+an observed surface point, so its centre lies within half a voxel diagonal of the surface; labels are
+not re-checked against the TSDF (as in OpenFusion, the world is taken to be static).
+
+The core does no I/O except in :meth:`save`, :meth:`load`, :meth:`maybe_snapshot` and
+:meth:`restore_latest`, which read and write snapshot files (:mod:`.snapshot`), and reads no clock:
+times are arguments. It is not thread-safe; the adapter serialises calls.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+
+from sage.common.arrays import check_array
+from sage.common.schemas import MAX_PROMPT_CHARS
+from sage.common.sim_truth import SimTruth
+from sage.services.memory.association import associate
+from sage.services.memory.clustering import extract_clusters, semantic_groups
+from sage.services.memory.config import MemoryConfig
+from sage.services.memory.embedding import MemoryEmbeddingBackend, SegmentSet, TextEmbedder
+from sage.services.memory.keyframes import KeyframeGate
+from sage.services.memory.regions import RegionDictionary
+from sage.services.memory.results import IntegrateResult, MemoryNode, MemoryStats, QueryResult
+from sage.services.memory.semantics import SemanticSlots, winner_take_all
+from sage.services.memory.snapshot import (
+    MemoryState,
+    SnapshotInfo,
+    newest_snapshots,
+    read_snapshot,
+    write_next_snapshot,
+    write_snapshot,
+)
+from sage.services.memory.volume import TsdfVolume
+
+log = logging.getLogger(__name__)
+
+MAX_IMAGE_SIDE_PX = 8192
+_COUNTERS = ("frames_received", "keyframes_integrated", "frames_skipped", "blocks_dropped")
+
+
+class MemoryCore:
+    """TSDF volume, per-voxel region labels and the region dictionary, with queries and snapshots."""
+
+    def __init__(
+        self, config: MemoryConfig, embedder: MemoryEmbeddingBackend, text_encoder: TextEmbedder
+    ) -> None:
+        self._config = config
+        self._embedder = embedder
+        self._text = text_encoder
+        self._volume = TsdfVolume(config.tsdf, config.device)
+        self._slots = SemanticSlots(
+            self._volume.capacity, self._volume.voxels_per_block, config.semantics.slots_per_block
+        )
+        self._regions = RegionDictionary(int(embedder.embedding_dim))
+        self._keyframes = KeyframeGate(config.keyframe.translation_m, config.keyframe.rotation_deg)
+        self._counters = dict.fromkeys(_COUNTERS, 0)
+        self._stamp_s = 0.0
+        self._last_snapshot = ""
+        self._snapshot_clock_s: float | None = None
+        self._keyframes_at_snapshot = 0
+        self._changed_since_snapshot = False
+        self._snapshot_now = False
+
+    @property
+    def config(self) -> MemoryConfig:
+        return self._config
+
+    # ------------------------------------------------------------------ integration
+
+    def integrate(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        K: np.ndarray,
+        T_map_cam: np.ndarray,
+        stamp_s: float,
+        truth: SimTruth | None = None,
+    ) -> IntegrateResult:
+        """Integrate one RGB-D frame if it is a keyframe; raises ValueError for a malformed frame.
+
+        ``rgb`` uint8 HxWx3; ``depth`` float32 metres (0, NaN or inf: no return) or uint16 in units of
+        ``1 / tsdf.depth_scale`` m; ``K`` float64 3x3; ``T_map_cam`` float64 4x4 camera-to-map.
+        """
+        depth_m = self._validate_frame(rgb, depth, K, T_map_cam, stamp_s, truth)
+        self._counters["frames_received"] += 1
+        self._stamp_s = max(self._stamp_s, float(stamp_s))
+        rejection = self._keyframes.rejection(T_map_cam)
+        if rejection is not None:
+            self._counters["frames_skipped"] += 1
+            return IntegrateResult(False, rejection, blocks_used=self._volume.blocks_used)
+        if not (depth_m > 0.0).any():
+            self._counters["frames_skipped"] += 1
+            cfg = self._config.tsdf
+            reason = f"no depth return between {cfg.depth_min_m} and {cfg.depth_max_m} m"
+            return IntegrateResult(False, reason, blocks_used=self._volume.blocks_used)
+        segments = self._embedder.segment(rgb, depth_m, K, truth)  # before any change: it may refuse
+        self._check_segments(segments, depth_m.shape)
+        volume = self._volume.integrate(depth_m, K, _rigid_inverse(T_map_cam))
+        self._counters["blocks_dropped"] += volume.blocks_dropped
+        new_regions, fused_regions = self._update_semantics(depth_m, K, T_map_cam, segments)
+        self._keyframes.add(T_map_cam)
+        self._counters["keyframes_integrated"] += 1
+        self._changed_since_snapshot = True
+        reason = "integrated"
+        if volume.blocks_dropped:
+            reason += f"; block budget exhausted: {volume.blocks_dropped} new blocks not allocated"
+        return IntegrateResult(
+            True,
+            reason,
+            new_regions=new_regions,
+            fused_regions=fused_regions,
+            blocks_used=self._volume.blocks_used,
+            blocks_new=volume.blocks_new,
+            blocks_dropped=volume.blocks_dropped,
+        )
+
+    def _update_semantics(
+        self,
+        depth_m: np.ndarray,
+        K: np.ndarray,
+        T_map_cam: np.ndarray,
+        segments: SegmentSet,
+    ) -> tuple[int, int]:
+        """Steps 4 to 6 of the module docstring; returns (new regions, fused regions)."""
+        rows, cols = np.nonzero(depth_m > 0.0)
+        points = _lift(rows, cols, depth_m[rows, cols], K, T_map_cam)
+        buf, local, located = self._volume.locate(points)
+        rows, cols, buf, local = rows[located], cols[located], buf[located], local[located]
+        blocks, block_row = np.unique(buf, return_inverse=True)
+        block_row = block_row.reshape(-1)
+        labels, confidence = self._slots.dense(blocks)
+        rendered = labels[block_row, local]
+        segment = segments.segment_ids[rows, cols]
+        n = segments.count
+        if n == 0:
+            return 0, 0
+
+        stride = self._config.semantics.association_stride_px
+        sampled = (rows % stride == 0) & (cols % stride == 0)
+        association = associate(
+            segment[sampled],
+            rendered[sampled],
+            segments.embeddings,
+            self._regions.embeddings,
+            self._config.semantics,
+        )
+        region_of_segment = association.region_of_segment.copy()
+        visible = np.bincount(segment, minlength=n + 1)[1:] > 0
+        new = visible & (region_of_segment == 0)
+        region_of_segment[new] = self._regions.add(segments.embeddings[new], segments.confidences[new])
+        fused = visible & ~new
+        self._regions.fuse(region_of_segment[fused], segments.embeddings[fused], segments.confidences[fused])
+
+        observed = segment > 0
+        voxel = block_row[observed] * self._volume.voxels_per_block + local[observed]
+        region = region_of_segment[segment[observed] - 1]
+        region_conf = segments.confidences[segment[observed] - 1]
+        voxel, region, region_conf = _majority_per_voxel(voxel, region, region_conf)
+        flat_labels, flat_conf = labels.reshape(-1), confidence.reshape(-1)
+        flat_labels[voxel], flat_conf[voxel] = winner_take_all(
+            flat_labels[voxel], flat_conf[voxel], region, region_conf, self._config.semantics.confidence_max
+        )
+        self._slots.store(blocks, labels, confidence)
+        return int(new.sum()), len(np.unique(region_of_segment[fused]))
+
+    # ------------------------------------------------------------------ queries
+
+    def query(self, prompt: str, top_k: int | None = None, with_points: bool = False) -> QueryResult:
+        """Memory graph nodes for a text prompt (embedded by the text encoder), best first."""
+        if not isinstance(prompt, str) or not prompt.strip():
+            raise ValueError("the prompt must be a non-empty string")
+        text = prompt.strip()
+        if len(text) > MAX_PROMPT_CHARS:
+            raise ValueError(f"the prompt is {len(text)} characters long; the limit is {MAX_PROMPT_CHARS}")
+        embedding = np.asarray(self._text.encode([text]), dtype=np.float32)[0]
+        return self.query_embedding(embedding, top_k, with_points, prompt=text)
+
+    def query_embedding(
+        self,
+        text_embedding: np.ndarray,
+        top_k: int | None = None,
+        with_points: bool = False,
+        prompt: str = "",
+    ) -> QueryResult:
+        """Memory graph nodes for a query embedding (D,), best first (thesis eq. 16 to 20)."""
+        cfg = self._config.retrieval
+        k = cfg.top_k if top_k is None else top_k
+        if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 1 <= k <= cfg.max_top_k:
+            raise ValueError(f"top_k must be an integer in 1..{cfg.max_top_k}, got {top_k!r}")
+        query = self._check_embedding(text_embedding)
+
+        n_regions = self._regions.count
+        similarity = self._regions.similarity(query)
+        similarity[self._slots.region_voxel_counts(n_regions)[: n_regions + 1] == 0] = -np.inf
+        candidates = np.flatnonzero(np.isfinite(similarity))
+        top = candidates[np.lexsort((candidates, -similarity[candidates]))][: int(k)].astype(np.int32)
+        empty = QueryResult(prompt, [], top, similarity[top].astype(np.float32))
+        if top.size == 0:
+            return empty
+
+        buf, local, region = self._slots.labelled_voxels(self._slots.blocks_of(top), top)
+        points = self._volume.voxel_centres(buf, local)
+        span = cfg.similarity_high - cfg.similarity_low
+        point_score = np.clip((similarity[region] - cfg.similarity_low) / span, 0.0, 1.0)
+        group_of_top = semantic_groups(self._regions.embeddings[top], cfg.group_similarity)
+        rank_of_region = np.zeros(n_regions + 1, np.int64)
+        rank_of_region[top] = np.arange(len(top))
+        clusters = extract_clusters(
+            points,
+            point_score,
+            group_of_top[rank_of_region[region]],
+            cfg.leaf_size_m,
+            cfg.cluster_tolerance_m,
+            cfg.min_points,
+            cfg.max_points,
+            cfg.percentile,
+        )
+        in_cluster = clusters.input_cluster >= 0
+        pairs = np.unique(np.stack([clusters.input_cluster[in_cluster], region[in_cluster]], axis=1), axis=0)
+        nodes = [
+            MemoryNode(
+                id=i,
+                position=(float(c[0]), float(c[1]), float(c[2])),
+                score=float(clusters.scores[i]),
+                n_points=int(clusters.sizes[i]),
+                region_ids=tuple(int(r) for r in pairs[pairs[:, 0] == i, 1]),
+                percentile_score=float(clusters.percentile[i]),
+                weighted_score=float(clusters.weighted[i]),
+            )
+            for i, c in enumerate(clusters.centroids)
+        ]
+        if not with_points:
+            return QueryResult(prompt, nodes, top, similarity[top].astype(np.float32))
+        return QueryResult(
+            prompt,
+            nodes,
+            top,
+            similarity[top].astype(np.float32),
+            points=clusters.points.astype(np.float32),
+            point_scores=clusters.point_scores.astype(np.float32),
+            point_node=clusters.point_cluster.astype(np.int32),
+        )
+
+    # ------------------------------------------------------------------ administration
+
+    def clear(self) -> None:
+        """Forget everything; the next :meth:`maybe_snapshot` records the empty memory."""
+        self._volume.clear()
+        self._slots.clear()
+        self._regions.clear()
+        self._keyframes.clear()
+        self._counters = dict.fromkeys(_COUNTERS, 0)
+        self._keyframes_at_snapshot = 0
+        self._snapshot_now = True
+
+    def stats(self) -> MemoryStats:
+        used = self._volume.blocks_used
+        return MemoryStats(
+            keyframes_integrated=self._counters["keyframes_integrated"],
+            frames_received=self._counters["frames_received"],
+            frames_skipped=self._counters["frames_skipped"],
+            blocks_used=used,
+            block_budget=self._volume.budget,
+            blocks_dropped=self._counters["blocks_dropped"],
+            budget_exhausted=self._counters["blocks_dropped"] > 0 or used >= self._volume.budget,
+            regions=self._regions.count,
+            bytes_held=self._volume.bytes_held
+            + self._slots.bytes_held
+            + self._regions.bytes_held
+            + self._keyframes.poses.nbytes,
+            bytes_per_block=self._volume.bytes_per_block + self._slots.bytes_per_block,
+            device=self._volume.device,
+            last_snapshot=self._last_snapshot,
+        )
+
+    def export_state(self) -> MemoryState:
+        """Everything the memory holds as plain arrays, blocks ordered by coordinate."""
+        buf, keys, tsdf, weight = self._volume.export_blocks()
+        embeddings, weights, support = self._regions.export()
+        tsdf_cfg = self._config.tsdf
+        return MemoryState(
+            voxel_size_m=float(tsdf_cfg.voxel_size_m),
+            block_resolution=int(tsdf_cfg.block_resolution),
+            slots_per_block=self._slots.slots,
+            embedding_dim=self._regions.dim,
+            block_keys=keys,
+            tsdf=tsdf,
+            weight=weight,
+            slot_local=self._slots.local[buf],
+            slot_label=self._slots.label[buf],
+            slot_confidence=self._slots.confidence[buf],
+            region_embeddings=embeddings,
+            region_weight=weights,
+            region_support=support,
+            keyframe_poses=self._keyframes.poses.copy(),
+            counters=dict(self._counters),
+            stamp_s=self._stamp_s,
+        )
+
+    def import_state(self, state: MemoryState) -> None:
+        """Replace the memory by ``state``; raises ValueError (leaving the memory as it was) if it does
+        not fit this configuration."""
+        state.validate()
+        tsdf_cfg = self._config.tsdf
+        expected = {
+            "voxel_size_m": float(tsdf_cfg.voxel_size_m),
+            "block_resolution": int(tsdf_cfg.block_resolution),
+            "slots_per_block": self._slots.slots,
+            "embedding_dim": self._regions.dim,
+        }
+        for name, value in expected.items():
+            found = getattr(state, name)
+            if not math.isclose(found, value, rel_tol=1e-9):
+                raise ValueError(f"the snapshot has {name} {found}, this memory is configured for {value}")
+        if len(state.block_keys) > self._volume.budget:
+            raise ValueError(
+                f"the snapshot holds {len(state.block_keys)} blocks, the budget is {self._volume.budget}"
+            )
+        if len(np.unique(state.block_keys, axis=0)) != len(state.block_keys):
+            raise ValueError("the snapshot's block coordinates contain duplicates")
+        buf = self._volume.import_blocks(state.block_keys, state.tsdf, state.weight)
+        self._slots.clear()
+        self._slots.assign(buf, state.slot_local, state.slot_label, state.slot_confidence)
+        self._regions.restore(state.region_embeddings, state.region_weight, state.region_support)
+        self._keyframes.restore(state.keyframe_poses)
+        self._counters = {name: int(state.counters.get(name, 0)) for name in _COUNTERS}
+        self._stamp_s = float(state.stamp_s)
+        self._keyframes_at_snapshot = self._counters["keyframes_integrated"]
+        self._changed_since_snapshot = False
+        self._snapshot_now = True
+
+    def save(self, path: str | Path) -> SnapshotInfo:
+        """Write a snapshot to ``path`` atomically."""
+        info = write_snapshot(path, self.export_state())
+        self._last_snapshot = str(info.path)
+        return info
+
+    def load(self, path: str | Path) -> SnapshotInfo:
+        """Replace the memory by the snapshot at ``path`` (a :class:`SnapshotError`, a ValueError, if
+        it is corrupt or does not fit this configuration; the memory is then unchanged)."""
+        state, info = read_snapshot(path)
+        self.import_state(state)
+        self._last_snapshot = str(info.path)
+        return info
+
+    def restore_latest(self, directory: str | Path) -> SnapshotInfo | None:
+        """Load the newest snapshot in ``directory`` that verifies and fits; None if there is none."""
+        for state, info in newest_snapshots(directory):
+            try:
+                self.import_state(state)
+            except ValueError as exc:
+                log.warning("skipping snapshot %s: %s", info.path, exc)
+                continue
+            self._last_snapshot = str(info.path)
+            self._snapshot_clock_s = None
+            self._snapshot_now = False
+            log.info("restored memory from %s (%d blocks, %d regions)", info.path, info.blocks, info.regions)
+            return info
+        return None
+
+    def maybe_snapshot(self, now_s: float, directory: str | Path) -> Path | None:
+        """Write the next automatic snapshot into ``directory`` if one is due at time ``now_s``.
+
+        Due when the memory changed since the last snapshot and either ``snapshot.every_keyframes`` new
+        keyframes arrived or ``snapshot.every_s`` passed; a clear or a load is due at once. The clock
+        starts at the first call.
+        """
+        if not math.isfinite(now_s):
+            raise ValueError(f"now_s must be finite, got {now_s}")
+        cfg = self._config.snapshot
+        if self._snapshot_clock_s is None:
+            self._snapshot_clock_s = now_s
+        new_keyframes = self._counters["keyframes_integrated"] - self._keyframes_at_snapshot
+        due = self._snapshot_now or (
+            self._changed_since_snapshot
+            and (
+                (cfg.every_keyframes > 0 and new_keyframes >= cfg.every_keyframes)
+                or (cfg.every_s > 0 and now_s - self._snapshot_clock_s >= cfg.every_s)
+            )
+        )
+        if not due:
+            return None
+        info = self.save_next(directory)
+        self._snapshot_clock_s = now_s
+        return info.path
+
+    def save_next(self, directory: str | Path) -> SnapshotInfo:
+        """Write the next numbered snapshot into ``directory`` (keeping the newest ``snapshot.keep``)."""
+        info = write_next_snapshot(directory, self.export_state(), self._config.snapshot.keep)
+        self._last_snapshot = str(info.path)
+        self._keyframes_at_snapshot = self._counters["keyframes_integrated"]
+        self._changed_since_snapshot = False
+        self._snapshot_now = False
+        return info
+
+    # ------------------------------------------------------------------ validation
+
+    def _validate_frame(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        K: np.ndarray,
+        T_map_cam: np.ndarray,
+        stamp_s: float,
+        truth: SimTruth | None,
+    ) -> np.ndarray:
+        """Check a frame at the boundary; returns depth in metres with out-of-range returns set to 0."""
+        if not isinstance(depth, np.ndarray) or depth.dtype not in (np.float32, np.uint16) or depth.ndim != 2:
+            raise ValueError(
+                f"depth must be a float32 (metres) or uint16 HxW array, got {getattr(depth, 'dtype', type(depth))} "
+                f"with shape {getattr(depth, 'shape', None)}"
+            )
+        height, width = depth.shape
+        if not (0 < height <= MAX_IMAGE_SIDE_PX and 0 < width <= MAX_IMAGE_SIDE_PX):
+            raise ValueError(f"depth is {width}x{height}; each side must be 1..{MAX_IMAGE_SIDE_PX} pixels")
+        check_array(rgb, "uint8", (height, width, 3), finite=False, what="rgb")
+        check_array(K, "float64", (3, 3), finite=True, what="K")
+        if K[0, 0] <= 0 or K[1, 1] <= 0 or K[0, 1] != 0 or np.any(K[2] != (0.0, 0.0, 1.0)) or K[1, 0] != 0:
+            raise ValueError(
+                f"K must be a pinhole matrix [[fx,0,cx],[0,fy,cy],[0,0,1]] with fx, fy > 0, got {K.tolist()}"
+            )
+        check_array(T_map_cam, "float64", (4, 4), finite=True, what="T_map_cam")
+        rotation = T_map_cam[:3, :3]
+        if np.abs(T_map_cam[3] - (0.0, 0.0, 0.0, 1.0)).max() > 1e-9:
+            raise ValueError(f"T_map_cam's last row must be [0, 0, 0, 1], got {T_map_cam[3].tolist()}")
+        if np.abs(rotation.T @ rotation - np.eye(3)).max() > 1e-4 or np.linalg.det(rotation) <= 0:
+            raise ValueError("T_map_cam's rotation part must be orthonormal with determinant +1")
+        if (
+            isinstance(stamp_s, bool)
+            or not isinstance(stamp_s, int | float)
+            or not math.isfinite(stamp_s)
+            or stamp_s < 0
+        ):
+            raise ValueError(f"stamp_s must be a finite number >= 0, got {stamp_s!r}")
+        if truth is not None:
+            if not isinstance(truth, SimTruth):
+                raise ValueError(f"truth must be a SimTruth or None, got {type(truth).__name__}")
+            if truth.instance_ids.shape != depth.shape:
+                raise ValueError(
+                    f"truth.instance_ids has shape {truth.instance_ids.shape}, depth {depth.shape}"
+                )
+        if depth.dtype == np.uint16:
+            depth_m = depth.astype(np.float32) / np.float32(self._config.tsdf.depth_scale)
+        else:
+            finite = depth[np.isfinite(depth)]
+            if finite.size and finite.min() < 0:
+                raise ValueError(f"depth must not be negative, found {float(finite.min())} m")
+            depth_m = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
+        cfg = self._config.tsdf
+        depth_m[(depth_m < cfg.depth_min_m) | (depth_m > cfg.depth_max_m)] = 0.0
+        return depth_m
+
+    def _check_segments(self, segments: SegmentSet, shape: tuple[int, ...]) -> None:
+        if not isinstance(segments, SegmentSet):
+            raise TypeError(f"the embedding backend returned {type(segments).__name__}, not a SegmentSet")
+        if segments.segment_ids.shape != shape:
+            raise ValueError(
+                f"the embedding backend's segment image is {segments.segment_ids.shape}, the frame {shape}"
+            )
+        if segments.count and segments.embeddings.shape[1] != self._regions.dim:
+            raise ValueError(
+                f"the embedding backend returned {segments.embeddings.shape[1]}-d embeddings, the memory holds "
+                f"{self._regions.dim}-d ones"
+            )
+
+    def _check_embedding(self, embedding: np.ndarray) -> np.ndarray:
+        dim = self._regions.dim
+        if not isinstance(embedding, np.ndarray) or embedding.dtype not in (np.float32, np.float64):
+            raise ValueError(
+                f"the query embedding must be a float32 array, got {getattr(embedding, 'dtype', type(embedding))}"
+            )
+        if embedding.shape != (dim,):
+            raise ValueError(f"the query embedding must have shape ({dim},), got {embedding.shape}")
+        norm = float(np.linalg.norm(embedding))
+        if not math.isfinite(norm) or norm < 1e-6:
+            raise ValueError("the query embedding must be finite and non-zero")
+        return (embedding / norm).astype(np.float32)
+
+
+def _rigid_inverse(T: np.ndarray) -> np.ndarray:
+    inverse = np.eye(4)
+    inverse[:3, :3] = T[:3, :3].T
+    inverse[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return inverse
+
+
+def _lift(
+    rows: np.ndarray, cols: np.ndarray, depth: np.ndarray, K: np.ndarray, T_map_cam: np.ndarray
+) -> np.ndarray:
+    """Map-frame points of pixels (row, col) at ``depth``: ``d K^-1 [u + 0.5, v + 0.5, 1]`` (pixel centres)."""
+    x = (cols + 0.5 - K[0, 2]) / K[0, 0] * depth
+    y = (rows + 0.5 - K[1, 2]) / K[1, 1] * depth
+    camera = np.stack([x, y, depth], axis=1)
+    # einsum, not @: numpy's BLAS matmul of an (N, 3) by a 3x3 costs ten times more here
+    return np.einsum("ij,nj->ni", T_map_cam[:3, :3], camera) + T_map_cam[:3, 3]
+
+
+def _majority_per_voxel(
+    voxel: np.ndarray, region: np.ndarray, confidence: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One observation per voxel: the region most of its pixels saw (ties: the lower id), with the
+    highest segment confidence among those pixels."""
+    if voxel.size == 0:
+        return voxel, region, confidence
+    pairs, inverse, counts = np.unique(
+        (voxel.astype(np.int64) << 32) | region.astype(np.int64), return_inverse=True, return_counts=True
+    )
+    pair_voxel, pair_region = pairs >> 32, pairs & 0xFFFFFFFF
+    best_conf = np.zeros(len(pairs), np.float32)
+    np.maximum.at(best_conf, inverse.reshape(-1), confidence)
+    order = np.lexsort((pair_region, -counts, pair_voxel))
+    first = np.ones(len(order), bool)
+    first[1:] = pair_voxel[order[1:]] != pair_voxel[order[:-1]]
+    chosen = order[first]
+    return pair_voxel[chosen], pair_region[chosen].astype(np.int32), best_conf[chosen]

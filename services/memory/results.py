@@ -1,0 +1,83 @@
+"""What the memory core returns: integration outcomes, query results with graph nodes, and stats.
+
+Field names follow the message schemas (``sage.common.schemas``: ``GraphNode``, ``MemoryReply``,
+``MemoryStats``) so that the adapter copies them across without translation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class IntegrateResult:
+    """Whether a frame became a keyframe, and what it changed.
+
+    ``reason`` says why a frame was not integrated, or notes a budget shortfall when it was.
+    """
+
+    accepted: bool
+    reason: str
+    new_regions: int = 0
+    fused_regions: int = 0
+    blocks_used: int = 0
+    blocks_new: int = 0
+    blocks_dropped: int = 0
+
+
+@dataclass(frozen=True)
+class MemoryNode:
+    """A memory graph node (thesis eq. 20): an object hypothesis at a cluster centroid.
+
+    ``score`` is eq. 19 normalised to [0, 1] (see :mod:`sage.services.memory.clustering`);
+    ``percentile_score`` is eq. 18 and ``weighted_score`` eq. 19 before normalisation. ``id`` is the
+    node's rank in its reply (0 is the best); ``region_ids`` are the regions its points came from.
+    """
+
+    id: int
+    position: tuple[float, float, float]
+    score: float
+    n_points: int
+    region_ids: tuple[int, ...]
+    percentile_score: float
+    weighted_score: float
+    source: str = "memory"
+    observed: bool = True
+
+
+@dataclass(frozen=True)
+class QueryResult:
+    """Nodes for a query, best first, and optionally the downsampled semantic point cloud behind them.
+
+    ``regions`` and ``similarities`` are the retrieved top-k region ids and their cosine similarity
+    with the query. With points: ``points`` (N, 3) float32, ``point_scores`` (N,) float32 in [0, 1] and
+    ``point_node`` (N,) int32, the id of the node each point belongs to.
+    """
+
+    prompt: str
+    nodes: list[MemoryNode]
+    regions: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    similarities: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
+    points: np.ndarray | None = None
+    point_scores: np.ndarray | None = None
+    point_node: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class MemoryStats:
+    """What the memory holds (the adapter's metrics and the ``memory/stats`` reply)."""
+
+    keyframes_integrated: int
+    frames_received: int
+    frames_skipped: int
+    blocks_used: int
+    block_budget: int
+    blocks_dropped: int
+    budget_exhausted: bool
+    regions: int
+    bytes_held: int
+    bytes_per_block: int
+    device: str
+    last_snapshot: str

@@ -1,0 +1,295 @@
+"""Memory snapshots on disk: a versioned, checksummed file written atomically, never pickled.
+
+File layout: the 8-byte magic ``SAGEMEM\\0``, a little-endian uint32 header length, a UTF-8 JSON header,
+then the payload, an uncompressed ``.npz`` of plain arrays. The header carries the format version, the
+payload's length and SHA-256, and what the payload holds. Reading verifies magic, version, length and
+checksum before ``np.load(..., allow_pickle=False)`` touches the payload, then checks every array's
+dtype and shape.
+
+Writing goes to a hidden temporary file in the same folder, is flushed and fsynced, then renamed over
+the final name (``os.replace`` is atomic on POSIX) and the folder is fsynced. A process killed at any
+point leaves either the previous snapshots untouched or a new complete one, plus at worst a temporary
+file that readers ignore and the next start removes. In a snapshot folder, files are named
+``memory-<sequence>.sagemem``; the newest valid one is restored and corrupt ones are skipped with a
+warning.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import logging
+import os
+import re
+import struct
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+MAGIC = b"SAGEMEM\0"
+FORMAT_NAME = "sage-memory-snapshot"
+FORMAT_VERSION = 1
+MAX_HEADER_BYTES = 1 << 20
+SNAPSHOT_PATTERN = re.compile(r"^memory-(\d{8})\.sagemem$")
+TEMP_PATTERN = re.compile(r"^\.memory-\d{8}\.sagemem\.tmp-\d+$")
+ARRAY_NAMES = (
+    "block_keys",
+    "tsdf",
+    "weight",
+    "slot_local",
+    "slot_label",
+    "slot_confidence",
+    "region_embeddings",
+    "region_weight",
+    "region_support",
+    "keyframe_poses",
+)
+
+
+class SnapshotError(ValueError):
+    """A snapshot file that cannot be used; the message says which file and what is wrong with it."""
+
+
+@dataclass
+class MemoryState:
+    """Everything a memory holds, as plain arrays (``n`` blocks of ``V`` voxels and ``S`` slots, ``R``
+    regions of dimension ``D``, ``K`` keyframes).
+
+    The geometry settings travel with the data, because a state is only meaningful in a volume of the
+    same voxel size, block resolution and slot count.
+    """
+
+    voxel_size_m: float
+    block_resolution: int
+    slots_per_block: int
+    embedding_dim: int
+    block_keys: np.ndarray  # (n, 3) int32
+    tsdf: np.ndarray  # (n, V) float32
+    weight: np.ndarray  # (n, V) float32
+    slot_local: np.ndarray  # (n, S) uint16
+    slot_label: np.ndarray  # (n, S) int32
+    slot_confidence: np.ndarray  # (n, S) float16
+    region_embeddings: np.ndarray  # (R, D) float32
+    region_weight: np.ndarray  # (R,) float64
+    region_support: np.ndarray  # (R,) int64
+    keyframe_poses: np.ndarray  # (K, 4, 4) float64
+    counters: dict[str, int] = field(default_factory=dict)
+    stamp_s: float = 0.0
+
+    def array_specs(self) -> dict[str, tuple[str, tuple[int | None, ...]]]:
+        """Expected dtype and shape of each array (``None``: the length that array defines)."""
+        v, s, d = self.block_resolution**3, self.slots_per_block, self.embedding_dim
+        specs: dict[str, tuple[str, tuple[int | None, ...]]] = {
+            "block_keys": ("int32", (None, 3)),
+            "tsdf": ("float32", (None, v)),
+            "weight": ("float32", (None, v)),
+            "slot_local": ("uint16", (None, s)),
+            "slot_label": ("int32", (None, s)),
+            "slot_confidence": ("float16", (None, s)),
+            "region_embeddings": ("float32", (None, d)),
+            "region_weight": ("float64", (None,)),
+            "region_support": ("int64", (None,)),
+            "keyframe_poses": ("float64", (None, 4, 4)),
+        }
+        return {name: specs[name] for name in ARRAY_NAMES}
+
+    def validate(self) -> None:
+        """Raise ValueError unless dtypes, shapes and lengths agree."""
+        lengths = {"block": len(self.block_keys), "region": len(self.region_weight)}
+        group = {"block_keys": "block", "tsdf": "block", "weight": "block", "slot_local": "block"}
+        group |= {"slot_label": "block", "slot_confidence": "block"}
+        group |= {"region_embeddings": "region", "region_weight": "region", "region_support": "region"}
+        for name, (dtype, shape) in self.array_specs().items():
+            array = getattr(self, name)
+            if not isinstance(array, np.ndarray) or array.dtype != np.dtype(dtype):
+                raise ValueError(
+                    f"{name} must be a {dtype} array, got {getattr(array, 'dtype', type(array))}"
+                )
+            if array.ndim != len(shape) or any(
+                e is not None and e != a for e, a in zip(shape, array.shape, strict=True)
+            ):
+                raise ValueError(f"{name} has shape {array.shape}, expected {shape}")
+            if name in group and len(array) != lengths[group[name]]:
+                raise ValueError(f"{name} has {len(array)} rows, expected {lengths[group[name]]}")
+        if self.slot_label.size and (self.slot_label.min() < 0 or self.slot_label.max() > lengths["region"]):
+            raise ValueError(f"slot labels must lie in 0..{lengths['region']}")
+
+
+@dataclass(frozen=True)
+class SnapshotInfo:
+    """A snapshot written or read: where, how big, its checksum and what it holds."""
+
+    path: Path
+    bytes: int
+    sha256: str
+    blocks: int
+    regions: int
+    keyframes: int
+    stamp_s: float
+
+
+def encode_state(state: MemoryState) -> tuple[bytes, dict[str, Any]]:
+    """The file's bytes and its header."""
+    state.validate()
+    buffer = io.BytesIO()
+    np.savez(buffer, **{name: getattr(state, name) for name in ARRAY_NAMES})
+    payload = buffer.getvalue()
+    header: dict[str, Any] = {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "payload_bytes": len(payload),
+        "sha256": hashlib.sha256(payload).hexdigest(),
+        "voxel_size_m": state.voxel_size_m,
+        "block_resolution": state.block_resolution,
+        "slots_per_block": state.slots_per_block,
+        "embedding_dim": state.embedding_dim,
+        "blocks": len(state.block_keys),
+        "regions": len(state.region_weight),
+        "keyframes": len(state.keyframe_poses),
+        "counters": {k: int(v) for k, v in state.counters.items()},
+        "stamp_s": float(state.stamp_s),
+    }
+    text = json.dumps(header, sort_keys=True).encode()
+    return MAGIC + struct.pack("<I", len(text)) + text + payload, header
+
+
+def decode_state(data: bytes, source: str = "snapshot") -> tuple[MemoryState, dict[str, Any]]:
+    """Verify and unpack a snapshot's bytes; raises :class:`SnapshotError` saying what is wrong."""
+    prefix = len(MAGIC) + 4
+    if data[: len(MAGIC)] != MAGIC[: len(data)]:
+        raise SnapshotError(f"{source} is not a SAGE memory snapshot (bad magic)")
+    if len(data) < prefix:
+        raise SnapshotError(f"{source} is truncated: {len(data)} bytes")
+    (header_len,) = struct.unpack_from("<I", data, len(MAGIC))
+    if header_len > MAX_HEADER_BYTES or prefix + header_len > len(data):
+        raise SnapshotError(f"{source} is truncated or its header length ({header_len}) is invalid")
+    try:
+        header = json.loads(data[prefix : prefix + header_len])
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SnapshotError(f"{source} has an unreadable header: {exc}") from exc
+    if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
+        raise SnapshotError(f"{source} header does not name the format {FORMAT_NAME}")
+    if header.get("version") != FORMAT_VERSION:
+        raise SnapshotError(
+            f"{source} has format version {header.get('version')!r}; this build reads {FORMAT_VERSION}"
+        )
+    payload = data[prefix + header_len :]
+    if len(payload) != header.get("payload_bytes"):
+        raise SnapshotError(
+            f"{source} payload is {len(payload)} bytes, the header says {header.get('payload_bytes')}"
+        )
+    if hashlib.sha256(payload).hexdigest() != header.get("sha256"):
+        raise SnapshotError(f"{source} payload does not match its SHA-256 checksum")
+    try:
+        with np.load(io.BytesIO(payload), allow_pickle=False) as arrays:
+            loaded = {name: arrays[name] for name in arrays.files}
+        state = MemoryState(
+            voxel_size_m=float(header["voxel_size_m"]),
+            block_resolution=int(header["block_resolution"]),
+            slots_per_block=int(header["slots_per_block"]),
+            embedding_dim=int(header["embedding_dim"]),
+            counters={str(k): int(v) for k, v in dict(header.get("counters", {})).items()},
+            stamp_s=float(header.get("stamp_s", 0.0)),
+            **{name: loaded[name] for name in ARRAY_NAMES},
+        )
+        state.validate()
+    except (KeyError, TypeError, ValueError, OSError) as exc:
+        raise SnapshotError(f"{source} content is invalid: {exc}") from exc
+    return state, header
+
+
+def write_snapshot(path: str | Path, state: MemoryState) -> SnapshotInfo:
+    """Write ``state`` to ``path`` atomically (temporary file, fsync, rename, fsync of the folder)."""
+    target = Path(path)
+    data, header = encode_state(state)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    temp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+    try:
+        with open(temp, "wb") as file:
+            file.write(data)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(temp, target)
+    finally:
+        temp.unlink(missing_ok=True)
+    _fsync_folder(target.parent)
+    return _info(target, len(data), header)
+
+
+def read_snapshot(path: str | Path) -> tuple[MemoryState, SnapshotInfo]:
+    """Read and verify a snapshot file."""
+    source = Path(path)
+    try:
+        data = source.read_bytes()
+    except OSError as exc:
+        raise SnapshotError(f"cannot read snapshot {source}: {exc}") from exc
+    state, header = decode_state(data, str(source))
+    return state, _info(source, len(data), header)
+
+
+def list_snapshots(directory: str | Path) -> list[tuple[int, Path]]:
+    """(sequence, path) of the snapshot files in ``directory``, oldest first."""
+    folder = Path(directory)
+    if not folder.is_dir():
+        return []
+    found = []
+    for entry in folder.iterdir():
+        match = SNAPSHOT_PATTERN.match(entry.name)
+        if match and entry.is_file():
+            found.append((int(match.group(1)), entry))
+    return sorted(found)
+
+
+def write_next_snapshot(directory: str | Path, state: MemoryState, keep: int) -> SnapshotInfo:
+    """Write the next snapshot in ``directory`` and delete all but the ``keep`` newest."""
+    existing = list_snapshots(directory)
+    sequence = existing[-1][0] + 1 if existing else 1
+    info = write_snapshot(Path(directory) / f"memory-{sequence:08d}.sagemem", state)
+    for _, old in list_snapshots(directory)[:-keep]:
+        old.unlink(missing_ok=True)
+    return info
+
+
+def newest_snapshots(directory: str | Path) -> Iterator[tuple[MemoryState, SnapshotInfo]]:
+    """Valid snapshots in ``directory``, newest first; corrupt ones are skipped with a warning.
+
+    Temporary files left by a writer that was killed are removed first.
+    """
+    folder = Path(directory)
+    if not folder.is_dir():
+        return
+    for entry in folder.iterdir():
+        if TEMP_PATTERN.match(entry.name):
+            log.warning("removing %s, left by a snapshot write that did not finish", entry)
+            entry.unlink(missing_ok=True)
+    for _, path in reversed(list_snapshots(folder)):
+        try:
+            yield read_snapshot(path)
+        except SnapshotError as exc:
+            log.warning("skipping snapshot %s: %s", path, exc)
+
+
+def _info(path: Path, size: int, header: dict[str, Any]) -> SnapshotInfo:
+    return SnapshotInfo(
+        path=path,
+        bytes=size,
+        sha256=str(header["sha256"]),
+        blocks=int(header["blocks"]),
+        regions=int(header["regions"]),
+        keyframes=int(header["keyframes"]),
+        stamp_s=float(header["stamp_s"]),
+    )
+
+
+def _fsync_folder(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)

@@ -1,0 +1,216 @@
+"""Zenoh adapter of the simulator: sensors out, navigation requests in, in real time (``sage run sim``).
+
+A step loop advances the core by ``time_scale / step_rate_hz`` of sim time per tick, so sim time runs
+``time_scale`` times faster than the wall clock. Camera frames, the SLAM map and the base pose are
+published at their configured sim-time rates; every stamp is sim time. ``nav/goto`` and ``nav/spin``
+start an action and reply when it ends, like Nav2's action servers; a new request preempts the running
+one, whose reply then says ``canceled``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from typing import ClassVar, Literal
+
+from pydantic import Field
+
+from sage.common.config import ServiceSettings
+from sage.common.errors import ErrorCode, SageError
+from sage.common.frame_compression import compress_rgbd
+from sage.common.schemas import (
+    Ack,
+    CameraIntrinsics,
+    Header,
+    NavCancel,
+    NavGoal,
+    NavResult,
+    NavSpin,
+    OccupancyGrid,
+    Pose,
+    PoseStamped,
+    RGBDFrame,
+    SimTruthMsg,
+)
+from sage.common.service import Service
+from sage.services.sim.config import SimConfig
+from sage.services.sim.core import SimCore
+from sage.services.sim.generator import generate_scene
+from sage.services.sim.scene import load_meshes, load_scene, mesh_files
+
+log = logging.getLogger(__name__)
+
+
+class SimServiceConfig(ServiceSettings):
+    """The simulator service: which scene, how fast, and the simulator's own parameters."""
+
+    sim: SimConfig = Field(default_factory=SimConfig)
+    scene_dir: str | None = Field(default=None, description="scene directory; None: generate from scene_seed")
+    scene_seed: int = Field(default=0, ge=0, description="seed of the generated scene when scene_dir is None")
+    seed: int = Field(default=0, ge=0, description="seed of the start pose and the sensor noise")
+    time_scale: float = Field(default=1.0, gt=0.0, le=50.0, description="sim seconds per wall second")
+    step_rate_hz: float = Field(
+        default=20.0, gt=0.0, le=1000.0, description="motion integration ticks per wall second"
+    )
+    pose_rate_hz: float = Field(
+        default=10.0, gt=0.0, le=1000.0, description="base pose publications per sim second"
+    )
+    publish_truth: bool = Field(
+        default=True, description="attach instance ids for the sim perception backends"
+    )
+    compressed_rate_hz: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=100.0,
+        description="also publish sensors/rgbd_compressed (lossless depth) this often per sim second, for a remote memory; 0: off",
+    )
+    compressed_rgb_codec: Literal["png", "jpeg", "raw"] = "png"
+    nav_poll_s: float = Field(
+        default=0.02, gt=0.0, le=1.0, description="how often a pending nav request checks its action"
+    )
+
+
+class SimService(Service[SimServiceConfig]):
+    name: ClassVar[str] = "sim"
+    config_model: ClassVar[type[ServiceSettings]] = SimServiceConfig
+
+    def on_configure(self) -> None:
+        cfg = self.config
+        if cfg.scene_dir:
+            scene = load_scene(cfg.scene_dir)
+            meshes = load_meshes(scene, cfg.scene_dir) if mesh_files(scene) else None
+        else:
+            scene, meshes = generate_scene(cfg.scene_seed), None
+        self.core = SimCore(scene, cfg.sim, cfg.seed, meshes)
+        self._lock = threading.Lock()
+        cam = cfg.sim.camera
+        self._intrinsics = CameraIntrinsics.from_K(self.core.K, cam.width_px, cam.height_px)
+        self._seq = {"rgbd": 0, "occupancy": 0, "pose": 0}
+        t = self.transport
+        self._pub_rgbd = t.publisher("sensors/rgbd")
+        self._pub_compressed = t.publisher("sensors/rgbd_compressed")
+        self._last_compressed_s = -math.inf
+        self._pub_map = t.publisher("map/occupancy")
+        self._pub_pose = t.publisher("state/pose")
+        t.serve("nav/goto", NavGoal, self._goto)
+        t.serve("nav/spin", NavSpin, self._spin)
+        t.serve("nav/cancel", NavCancel, self._cancel)
+        self._requests: dict[str, int] = {}
+        log.info("sim: scene %s (%.0f m2, %d objects)", scene.name, scene.area_m2, len(scene.objects))
+
+    def on_activate(self) -> None:
+        cfg, ts = self.config, self.config.time_scale
+        self.add_loop("step", cfg.step_rate_hz, self._step)
+        self.add_loop("camera", cfg.sim.camera.rate_hz * ts, self._publish_frame)
+        self.add_loop("map", max(cfg.sim.mapping.rate_hz, 0.5) * ts, self._publish_map)
+        self.add_loop("pose", cfg.pose_rate_hz * ts, self._publish_pose)
+
+    def health_detail(self) -> dict[str, object]:
+        return {
+            "scene": self.core.scene.name,
+            "sim_time_s": round(self.core.time_s, 2),
+            "time_scale": self.config.time_scale,
+        }
+
+    def _header(self, stream: str) -> Header:
+        self._seq[stream] += 1
+        return Header(
+            robot_id=self.config.robot_id, frame_id="map", stamp_s=self.core.time_s, seq=self._seq[stream]
+        )
+
+    # -- loops -----------------------------------------------------------------------------------------
+    def _step(self) -> None:
+        with self._lock, self.metrics.stage("step"):
+            self.core.step(self.config.time_scale / self.config.step_rate_hz)
+
+    def _publish_frame(self) -> None:
+        with self._lock, self.metrics.stage("render"):
+            obs = self.core.render_rgbd()
+            header = self._header("rgbd")
+        truth = (
+            SimTruthMsg(instance_ids=obs.instance_ids, categories=obs.categories, room_type=obs.room_type)
+            if self.config.publish_truth
+            else None
+        )
+        frame = RGBDFrame(
+            header=header,
+            intrinsics=self._intrinsics,
+            camera_pose=Pose.from_matrix(obs.T_map_cam),
+            rgb=obs.rgb,
+            depth=obs.depth,
+            truth=truth,
+        )
+        with self.metrics.stage("publish_rgbd"):
+            self._pub_rgbd(frame)
+        rate = self.config.compressed_rate_hz
+        if rate > 0 and header.stamp_s - self._last_compressed_s >= 1.0 / rate - 1e-9:
+            self._last_compressed_s = header.stamp_s
+            with self.metrics.stage("compress_rgbd"):
+                self._pub_compressed(compress_rgbd(frame, self.config.compressed_rgb_codec))
+
+    def _publish_map(self) -> None:
+        with self._lock, self.metrics.stage("map"):
+            occ = self.core.occupancy()
+            header = self._header("occupancy")
+        self._pub_map(
+            OccupancyGrid(
+                header=header, resolution_m=occ.resolution_m, origin_xy=occ.origin_xy, data=occ.grid
+            )
+        )
+
+    def _publish_pose(self) -> None:
+        with self._lock:
+            x, y, yaw = self.core.base_pose()
+            header = self._header("pose")
+        self._pub_pose(PoseStamped(header=header, pose=Pose.from_xy_yaw(x, y, yaw)))
+
+    # -- navigation ------------------------------------------------------------------------------------
+    def _goto(self, goal: NavGoal) -> NavResult:
+        return self._run_action(
+            goal.request_id, lambda: self.core.goto(goal.x, goal.y, goal.yaw, goal.timeout_s)
+        )
+
+    def _spin(self, spin: NavSpin) -> NavResult:
+        return self._run_action(spin.request_id, lambda: self.core.spin(spin.angle_rad, spin.timeout_s))
+
+    def _cancel(self, request: NavCancel) -> Ack:
+        """Cancel the action a request started (its pending reply then says ``canceled``)."""
+        with self._lock:
+            action = self._requests.get(request.request_id)
+            if action is None:
+                return Ack(ok=False, message=f"no running action for request {request.request_id!r}")
+            self.core.cancel(action)
+        return Ack(message=f"request {request.request_id} canceled")
+
+    def _run_action(self, request_id: str, start: Callable[[], int]) -> NavResult:
+        """Start an action (a new one preempts the old), then wait for its end and reply with it."""
+        with self._lock:
+            try:
+                action = start()
+            except ValueError as exc:
+                raise SageError(ErrorCode.BAD_REQUEST, str(exc)) from exc
+            if request_id:
+                self._requests[request_id] = action
+        while True:
+            with self._lock:
+                status = self.core.action_status(action)
+                pose = self.core.base_pose()
+            if status.done:
+                break
+            if self.stopping:
+                with self._lock:
+                    status = self.core.cancel(action)
+                break
+            time.sleep(self.config.nav_poll_s)
+        if request_id:
+            with self._lock:
+                self._requests.pop(request_id, None)
+        return NavResult(
+            state="failed" if status.state == "running" else status.state,
+            reason=status.reason or status.message,
+            path_length_m=status.path_length_m,
+            final_pose=Pose.from_xy_yaw(*pose),
+        )

@@ -1,0 +1,307 @@
+"""The simulator core: one scene, one robot, stepped on sim time (DESIGN.md section 5).
+
+:class:`SimCore` is what both the Zenoh adapter and the synchronous runner drive. It owns the ray
+caster (built once per scene), the camera, the lidar and its log-odds mapper, the navigation actions
+and the ground truth. It reads no clock: time advances only through :meth:`SimCore.step`.
+
+Per step the running action (goto or spin) produces velocity commands that move the base in
+sub-steps of at most ``base.control_period_s``; every sub-step is checked against the true geometry,
+and a blocked base does not move (it may still turn). The lidar is scanned into the map at
+``mapping.rate_hz`` of sim time (and once at reset), so navigation always works on the robot's own
+map. Rendering is on demand: drivers call :meth:`SimCore.render_rgbd` at the camera rate they want.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sage.common.sim_truth import SimTruth
+from sage.services.sim.config import SimConfig
+from sage.services.sim.grid import GridSpec
+from sage.services.sim.ground_truth import GroundTruth, visible_pixels
+from sage.services.sim.lidar import Lidar2D
+from sage.services.sim.mapping import LogOddsMapper
+from sage.services.sim.navgrid import components
+from sage.services.sim.navigation import ActionStatus, Navigator, wrap_angle
+from sage.services.sim.raycast import SceneRaycaster
+from sage.services.sim.render import RgbdRenderer, camera_pose
+from sage.services.sim.scene import MeshData, Scene
+
+log = logging.getLogger(__name__)
+
+Pose2D = tuple[float, float, float]
+MAX_SPIN_RAD = 4.0 * math.pi
+
+
+@dataclass(frozen=True)
+class RGBDObservation:
+    """One rendered frame with its camera model, pose and the simulator's ground-truth labels."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    instance_ids: np.ndarray
+    K: np.ndarray
+    T_map_cam: np.ndarray
+    stamp_s: float
+    room_type: str
+    categories: dict[int, str] = field(default_factory=dict)
+
+    def truth(self) -> SimTruth:
+        """The frame's labels in the shared :class:`~sage.common.sim_truth.SimTruth` form."""
+        return SimTruth(instance_ids=self.instance_ids, categories=self.categories, room_type=self.room_type)
+
+
+@dataclass(frozen=True)
+class OccupancyGridData:
+    """The SLAM map: int8 HxW (-1 unknown, 0 free, 100 occupied) on a grid from ``origin_xy``."""
+
+    grid: np.ndarray
+    resolution_m: float
+    origin_xy: tuple[float, float]
+    stamp_s: float
+
+
+def _number(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"{name} must be a number, got {type(value).__name__} {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {number}")
+    return number
+
+
+def _timeout(value: object, default_s: float) -> float:
+    if value is None:
+        return default_s
+    timeout = _number("timeout_s", value)
+    if timeout <= 0.0:
+        raise ValueError(f"timeout_s must be positive, got {timeout}")
+    return timeout
+
+
+class SimCore:
+    """The built-in simulator, deterministic for a scene, a config and a seed."""
+
+    def __init__(
+        self, scene: Scene, config: SimConfig, seed: int, meshes: Mapping[str, MeshData] | None = None
+    ) -> None:
+        if not isinstance(scene, Scene) or not isinstance(config, SimConfig):
+            raise ValueError("SimCore needs a Scene and a SimConfig")
+        self.scene = scene
+        self.config = config
+        self.seed = int(seed)
+        self.raycaster = SceneRaycaster(scene, meshes, threads=config.raycast_threads)
+        self.renderer = RgbdRenderer(self.raycaster, config.camera)
+        self.lidar = Lidar2D(self.raycaster, config.lidar)
+        self.ground_truth = GroundTruth(scene, config.ground_truth, config.base, meshes)
+        lo, hi = scene.bounds_xy()
+        self.map_grid = GridSpec.covering(lo, hi, config.mapping.resolution_m, config.mapping.margin_m)
+        self.mapper = LogOddsMapper(self.map_grid, config.mapping)
+        self._categories = {o.id: o.category for o in scene.objects}
+        start, self._depth_rng, self._lidar_rng, self._pose_rng = (
+            np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(4)
+        )
+        self._start_rng = start
+        self._navigator = self._new_navigator()
+        self._pose: Pose2D = (0.0, 0.0, 0.0)
+        self._time_s = 0.0
+        self._path_length_m = 0.0
+        self._trajectory: list[Pose2D] = []
+        self._next_scan_s = math.inf
+        self.reset()
+
+    # -- state ---------------------------------------------------------------------------------
+
+    def reset(self, start_pose: Pose2D | None = None) -> None:
+        """Start over: time 0, empty map, no action, base at ``start_pose``, the configured one or a
+        seeded random navigable pose; then one lidar scan so the map is not blank."""
+        pose = start_pose if start_pose is not None else self.config.start_pose
+        if pose is None:
+            pose = self._random_pose()
+        else:
+            if len(pose) != 3:
+                raise ValueError(f"a start pose is (x_m, y_m, yaw_rad), got {pose!r}")
+            x, y, yaw = (_number(n, v) for n, v in zip(("x", "y", "yaw"), pose, strict=True))
+            if self.ground_truth.collides(x, y):
+                raise ValueError(
+                    f"start pose ({x:.2f}, {y:.2f}) puts the base inside an obstacle or outside the rooms"
+                )
+            pose = (x, y, wrap_angle(yaw))
+        self._pose = pose
+        self._time_s = 0.0
+        self._path_length_m = 0.0
+        self._trajectory = [pose]
+        self.mapper.reset()
+        self._navigator = self._new_navigator()
+        rate = self.config.mapping.rate_hz
+        self._next_scan_s = 1.0 / rate if rate > 0 else math.inf
+        self.update_map()
+
+    def _new_navigator(self) -> Navigator:
+        return Navigator(self.config.navigation, self.config.base, self.map_grid, self.mapper)
+
+    def _random_pose(self) -> Pose2D:
+        """A navigable cell with room for the planner's safety padding, in the largest such region."""
+        gt, nav = self.ground_truth, self.config.navigation
+        roomy = gt.navigable & (
+            gt.clearance_m >= self.config.base.radius_m + nav.inflation_padding_m + gt.grid.resolution_m
+        )
+        labels, count = components(roomy)
+        if count == 0:
+            raise ValueError(f"scene {self.scene.name!r} has no navigable cell for the base")
+        largest = 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
+        cells = np.flatnonzero(labels == largest)
+        cell = int(cells[self._start_rng.integers(cells.size)])
+        iy, ix = divmod(cell, self.ground_truth.grid.width)
+        x, y = self.ground_truth.grid.center_of(iy, ix)
+        return (x, y, float(self._start_rng.uniform(-math.pi, math.pi)))
+
+    @property
+    def time_s(self) -> float:
+        return self._time_s
+
+    def base_pose(self) -> Pose2D:
+        return self._pose
+
+    @property
+    def path_length_m(self) -> float:
+        """Distance the base has driven since reset (executed motion, not plans)."""
+        return self._path_length_m
+
+    @property
+    def trajectory(self) -> list[Pose2D]:
+        """Base poses at reset and after every step."""
+        return list(self._trajectory)
+
+    # -- time ----------------------------------------------------------------------------------
+
+    def step(self, dt_s: float) -> None:
+        """Advance sim time by ``dt_s``: move the base under the running action, scan at the map rate."""
+        dt = _number("dt_s", dt_s)
+        if dt < 0.0:
+            raise ValueError(f"dt_s must not be negative, got {dt}")
+        n = max(1, math.ceil(dt / self.config.base.control_period_s - 1e-9)) if dt > 0 else 0
+        for _ in range(n):
+            self._substep(dt / n)
+        self._trajectory.append(self._pose)
+
+    def _substep(self, dt: float) -> None:
+        v, w = self._navigator.command(self._pose, self._time_s, dt)
+        x, y, yaw = self._pose
+        if abs(w) < 1e-9:
+            nx, ny = x + v * math.cos(yaw) * dt, y + v * math.sin(yaw) * dt
+        else:
+            nx = x + v / w * (math.sin(yaw + w * dt) - math.sin(yaw))
+            ny = y - v / w * (math.cos(yaw + w * dt) - math.cos(yaw))
+        blocked = v != 0.0 and self.ground_truth.collides(nx, ny)
+        if blocked:
+            nx, ny = x, y
+        moved = math.hypot(nx - x, ny - y)
+        self._pose = (nx, ny, wrap_angle(yaw + w * dt))
+        self._path_length_m += moved
+        self._time_s += dt
+        self._navigator.on_motion(moved, blocked, self._time_s, self._pose)
+        while self._time_s >= self._next_scan_s - 1e-9:
+            self.update_map()
+            self._next_scan_s += 1.0 / self.config.mapping.rate_hz
+
+    # -- sensors -------------------------------------------------------------------------------
+
+    def camera_pose(self, base_pose: Pose2D | None = None) -> np.ndarray:
+        """``T_map_cam`` of the camera on the base (at ``base_pose`` or where the base is)."""
+        return camera_pose(self._pose if base_pose is None else base_pose, self.config.camera)
+
+    @property
+    def K(self) -> np.ndarray:
+        return self.renderer.K.copy()
+
+    def render_rgbd(self) -> RGBDObservation:
+        """Render the camera's view now."""
+        T = self.camera_pose()
+        images = self.renderer.render(T, self._depth_rng)
+        counts = np.bincount(images.instance_ids.ravel())
+        visible = {int(i): self._categories[int(i)] for i in np.flatnonzero(counts) if i != 0}
+        room = self.ground_truth.room_at(float(T[0, 3]), float(T[1, 3]))
+        return RGBDObservation(
+            rgb=images.rgb,
+            depth=images.depth,
+            instance_ids=images.instance_ids,
+            K=self.renderer.K.copy(),
+            T_map_cam=T,
+            stamp_s=self._time_s,
+            room_type="" if room is None or room.room_type == "unknown" else room.room_type,
+            categories=visible,
+        )
+
+    def update_map(self) -> None:
+        """One lidar scan into the log-odds mapper, at the (optionally noisy) pose the robot believes."""
+        ranges = self.lidar.scan(self._pose, self._lidar_rng)
+        mapping = self.config.mapping
+        x, y, yaw = self._pose
+        if mapping.pose_noise_std_m > 0.0 or mapping.pose_noise_std_rad > 0.0:
+            # numpy's normal() with a zero scale returns the mean, so both draws are always taken
+            dx, dy, dyaw = self._pose_rng.normal(
+                0.0, (mapping.pose_noise_std_m, mapping.pose_noise_std_m, mapping.pose_noise_std_rad)
+            )
+            x, y, yaw = x + float(dx), y + float(dy), yaw + float(dyaw)
+        self.mapper.integrate(ranges, self.lidar.angles, (x, y, yaw), self.config.lidar.max_range_m)
+
+    def occupancy(self) -> OccupancyGridData:
+        return OccupancyGridData(
+            grid=self.mapper.occupancy().copy(),
+            resolution_m=self.map_grid.resolution_m,
+            origin_xy=self.map_grid.origin_xy,
+            stamp_s=self._time_s,
+        )
+
+    # -- navigation ----------------------------------------------------------------------------
+
+    def goto(self, x: float, y: float, yaw: float | None = None, timeout_s: float | None = None) -> int:
+        """navigate_to_pose: start driving to ``(x, y)`` (then turn to ``yaw`` if given); an action id.
+
+        Malformed arguments raise ValueError; a goal that cannot be reached gives an action that
+        ends ``failed`` with a reason (see :class:`~sage.services.sim.navigation.ActionStatus`).
+        """
+        gx, gy = _number("x", x), _number("y", y)
+        gyaw = None if yaw is None else wrap_angle(_number("yaw", yaw))
+        timeout = _timeout(timeout_s, self.config.navigation.default_goto_timeout_s)
+        action = self._navigator.goto((gx, gy), gyaw, timeout, self._time_s, self._pose)
+        log.debug(
+            "goto %d to (%.2f, %.2f) yaw %s: %s", action, gx, gy, gyaw, self.action_status(action).state
+        )
+        return action
+
+    def spin(self, angle_rad: float, timeout_s: float | None = None) -> int:
+        """Turn in place by ``angle_rad`` (counter-clockwise positive, at most 4 pi either way)."""
+        angle = _number("angle_rad", angle_rad)
+        if abs(angle) > MAX_SPIN_RAD:
+            raise ValueError(f"angle_rad must lie within +-{MAX_SPIN_RAD:.4f}, got {angle}")
+        timeout = _timeout(timeout_s, self.config.navigation.default_spin_timeout_s)
+        return self._navigator.spin(angle, timeout, self._time_s)
+
+    def cancel(self, action_id: int) -> ActionStatus:
+        """Cancel an action (no effect once it has ended); its status."""
+        return self._navigator.cancel(int(action_id), self._time_s)
+
+    def action_status(self, action_id: int) -> ActionStatus:
+        return self._navigator.status(int(action_id))
+
+    @property
+    def active_action(self) -> int | None:
+        return self._navigator.active
+
+    # -- ground truth --------------------------------------------------------------------------
+
+    def geodesic_distance(self, from_xy: tuple[float, float], to_cells_mask: np.ndarray) -> float:
+        """Shortest navigable path (m) on the ground-truth grid from a point to the masked cells."""
+        return self.ground_truth.geodesic_distance(from_xy, to_cells_mask)
+
+    def visible_pixels(self, instance_ids: Iterable[int], base_pose: Pose2D | None = None) -> dict[int, int]:
+        """Pixels each instance covers in the camera image from ``base_pose`` (default: now)."""
+        images = self.renderer.render(self.camera_pose(base_pose))
+        return visible_pixels(instance_ids, images.instance_ids)

@@ -1,0 +1,117 @@
+"""Configuration: DESIGN.md section 6 defaults, validation messages, and the manifest kept in step."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from sage.common.config import ServiceSettings
+from sage.services.coordinator.adapter import CoordinatorServiceConfig
+from sage.services.coordinator.config import CoordinatorConfig
+
+MANIFEST = Path(__file__).parents[3] / "services" / "coordinator" / "manifest.yaml"
+
+
+def flat(model: BaseModel, prefix: str = "") -> Iterator[tuple[str, Any]]:
+    """Dotted field names and JSON values of a config instance, without the common service settings."""
+    for name in type(model).model_fields:
+        if not prefix and name in ServiceSettings.model_fields:
+            continue
+        value = getattr(model, name)
+        if isinstance(value, BaseModel):
+            yield from flat(value, f"{prefix}{name}.")
+        else:
+            yield prefix + name, json.loads(json.dumps(value))
+
+
+def test_defaults_are_the_design_values():
+    c = CoordinatorConfig()
+    assert (
+        c.frontiers.value_query_radius_m,
+        c.frontiers.min_cluster_cells,
+        c.frontiers.max_cluster_cells,
+    ) == (
+        0.3,
+        5,
+        500,
+    )
+    v = c.value_map
+    assert (v.confidence_sharpness, v.update_gain, v.max_range_m, v.decay) == (4.0, 0.01, 10.0, 0.999)
+    r = c.relevance
+    assert [m.hfov_deg for m in (r.exploration, r.memory, r.detection)] == [70.0] * 3
+    assert [m.max_range_m for m in (r.exploration, r.memory, r.detection)] == [3.0, 3.5, 3.5]
+    assert [m.radial_sharpness for m in (r.exploration, r.memory, r.detection)] == [0.2, 0.5, 0.5]
+    assert [m.increment for m in (r.exploration, r.memory, r.detection)] == [0.5, 0.03, 0.015]
+    assert r.detection.exempt_min_score == 0.8
+    f = c.fusion
+    assert (f.beta, f.alpha_prox, f.r_prox_m, f.r_cost_m, f.min_cost_weight) == (0.6, 0.2, 5.0, 0.5, 0.3)
+    assert (f.lambda_det, f.lambda_map, f.lambda_mem, f.sigma_mem_m) == (1.0, 1.0, 1.0, 0.5)
+    d = c.detection
+    assert (d.soft_threshold, d.hard_threshold, d.sustained_s) == (0.6, 0.8, 1.0)
+    assert (c.behavior.top_k, c.behavior.observe_half_range_rad) == (10, 0.523)
+    assert c.clearance_m == pytest.approx(0.25)
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"frontiers": {"min_cluster_cells": 600}}, "must not exceed max_cluster_cells"),
+        ({"detection": {"soft_threshold": 0.9}}, "must not exceed hard_threshold"),
+        ({"behavior": {"approach_min_distance_m": 1.2}}, "must be below approach_max_distance_m"),
+        (
+            {
+                "relevance": {
+                    "memory": {
+                        "max_range_m": 3.5,
+                        "radial_sharpness": 0.5,
+                        "angular_sharpness": 0.2,
+                        "increment": 0.03,
+                        "decay": 0.999,
+                        "max_value": 0.5,
+                    }
+                }
+            },
+            "suppress_threshold",
+        ),
+        ({"fusion": {"variant": "detector+vlm"}}, "variant"),
+        ({"fusion": {"beta": 1.5}}, "beta"),
+        ({"value_map": {"max_range": 10.0}}, "Extra inputs are not permitted"),
+    ],
+)
+def test_bad_values_fail_with_a_message_naming_the_problem(data, message):
+    with pytest.raises(ValidationError, match=message):
+        CoordinatorConfig.model_validate(data)
+
+
+def test_manifest_lists_every_field_with_its_default():
+    manifest = yaml.safe_load(MANIFEST.read_text())
+    assert manifest["service"] == "coordinator"
+    listed = {name: entry["default"] for name, entry in manifest["config"].items()}
+    assert listed == dict(flat(CoordinatorServiceConfig()))
+    assert all(entry["description"] for entry in manifest["config"].values())
+    assert {i["key"] for i in manifest["inputs"]} == {
+        "sage/<robot>/map/occupancy",
+        "sage/<robot>/state/pose",
+        "sage/<robot>/scorer/similarity",
+        "sage/<robot>/detector/nodes",
+        "sage/<robot>/detector/overlay",
+        "sage/<robot>/alive/**",
+    }
+    assert {q["key"].rsplit("/", 1)[1] for q in manifest["queryables"]} == {
+        "start",
+        "cancel",
+        "status",
+        "result",
+    }
+    assert {u["key"] for u in manifest["uses"]} == {
+        "sage/<robot>/nav/goto",
+        "sage/<robot>/nav/spin",
+        "sage/<robot>/nav/cancel",
+        "sage/<robot>/memory/query",
+    }

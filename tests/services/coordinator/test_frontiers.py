@@ -1,0 +1,118 @@
+"""Algorithm 1 and eq. 10 on grids small enough to check by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sage.services.coordinator.config import FrontierConfig
+from sage.services.coordinator.frontiers import FrontierTracker, cluster_centroids, frontier_mask, match_ids
+from sage.services.coordinator.grid import GridGeometry
+
+U, F, W = -1, 0, 100  # unknown, free, wall
+
+# Row 0 is printed last, so the picture reads like the map (y up).
+GRID = np.array(
+    [
+        [U, U, U, U, U, U],  # row 4
+        [F, F, F, U, U, U],  # row 3
+        [F, F, F, F, F, U],  # row 2
+        [F, F, F, F, F, U],  # row 1
+        [W, W, W, W, W, W],  # row 0
+    ][::-1],
+    dtype=np.int8,
+)
+
+
+def test_frontier_cells_are_free_cells_with_an_unknown_4_neighbour():
+    # Row 3: all three free cells have unknown above. Row 2: (2,3) has unknown above, (2,4) above and
+    # right. Row 1: only (1,4), whose right neighbour is unknown. (2,2) touches unknown (3,3) only
+    # diagonally, so it is not a frontier; cells at the array border do not see "unknown" beyond it.
+    expected = {(3, 0), (3, 1), (3, 2), (2, 3), (2, 4), (1, 4)}
+    assert set(zip(*np.nonzero(frontier_mask(GRID)), strict=True)) == expected
+
+
+def test_one_8_connected_cluster_and_its_centroid():
+    # (3,2) and (2,3) touch diagonally, so the six cells form one cluster.
+    # Eq. 10: rows (3+3+3+2+2+1)/6 = 14/6, cols (0+1+2+3+4+4)/6 = 14/6.
+    centroids, sizes = cluster_centroids(frontier_mask(GRID), min_cells=5, max_cells=500)
+    assert sizes.tolist() == [6]
+    assert centroids[0] == pytest.approx([14 / 6, 14 / 6])
+
+
+def test_clusters_outside_the_size_limits_are_dropped():
+    mask = np.zeros((10, 10), dtype=bool)
+    mask[1, 1:4] = True  # 3 cells: below N_min
+    mask[5, 0:7] = True  # 7 cells: kept
+    mask[8, 0:10] = True  # 10 cells: above N_max
+    centroids, sizes = cluster_centroids(mask, min_cells=5, max_cells=8)
+    assert sizes.tolist() == [7]
+    assert centroids[0] == pytest.approx([5.0, 3.0])
+    assert cluster_centroids(np.zeros((4, 4), dtype=bool), 1, 10)[1].size == 0
+
+
+def test_ids_follow_the_nearest_old_centroid_one_to_one():
+    old_xy = np.array([[0.1, 0.0], [5.4, 0.0]])
+    old_ids = np.array([4, 9])
+    new_xy = np.array([[0.0, 0.0], [5.0, 0.0], [0.3, 0.0]])
+    # Pairs within 0.5 m, by distance: new0-old4 0.1, new2-old4 0.2, new1-old9 0.4. new0 takes id 4,
+    # new2 cannot take 4 a second time and gets the next fresh id 10, new1 takes 9.
+    ids, next_id = match_ids(new_xy, old_xy, old_ids, max_distance_m=0.5, next_id=10)
+    assert ids.tolist() == [4, 9, 10]
+    assert next_id == 11
+    far, next_id = match_ids(np.array([[3.0, 3.0]]), old_xy, old_ids, 0.5, next_id)
+    assert far.tolist() == [11] and next_id == 12
+
+
+def place(tracker: FrontierTracker, geometry: GridGeometry, row0: int, col0: int) -> list:
+    """Put GRID at (row0, col0) of an otherwise unknown map and cluster the whole map."""
+    tracker.set_geometry(geometry)  # a clean mask; ids survive
+    window = np.full(geometry.shape, U, dtype=np.int8)
+    window[row0 : row0 + GRID.shape[0], col0 : col0 + GRID.shape[1]] = GRID
+    whole = (0, geometry.rows - 1, 0, geometry.cols - 1)
+    tracker.refresh(window, 0, 0, whole)
+    return tracker.cluster(geometry, whole)
+
+
+def test_tracker_reports_map_coordinates_and_keeps_ids_as_the_frontier_moves():
+    geometry = GridGeometry(20, 20, 0.1, 1.0, 2.0)
+    tracker = FrontierTracker(FrontierConfig())
+    first = place(tracker, geometry, 0, 0)
+    assert len(first) == 1
+    # Cell (r, c) has its centre at origin + (c + 0.5, r + 0.5) * resolution.
+    assert first[0].x_m == pytest.approx(1.0 + (14 / 6 + 0.5) * 0.1)
+    assert first[0].y_m == pytest.approx(2.0 + (14 / 6 + 0.5) * 0.1)
+    assert first[0].size_cells == 6
+    # Two cells further right (now with unknown space on its left too, so the free cells of column 0
+    # join the frontier), the centroid moves less than d_match = 0.5 m: same id.
+    moved = place(tracker, geometry, 0, 2)
+    assert len(moved) == 1 and moved[0].frontier_id == first[0].frontier_id
+    # Ten cells further: 1.0 m > d_match, a new id.
+    jumped = place(tracker, geometry, 0, 12)
+    assert len(jumped) == 1 and jumped[0].frontier_id != first[0].frontier_id
+    tracker.reset()
+    assert place(tracker, geometry, 0, 0)[0].frontier_id == 1
+
+
+def test_refreshing_only_changed_boxes_equals_computing_everything():
+    rng = np.random.default_rng(1)
+    geometry = GridGeometry(60, 80, 0.1, 0.0, 0.0)
+    grid = np.full(geometry.shape, U, dtype=np.int8)
+    incremental = FrontierTracker(FrontierConfig(min_cluster_cells=1))
+    incremental.set_geometry(geometry)
+    for _ in range(40):
+        # Reveal a random rectangle of free space with a few walls, as a new view would.
+        r, c = int(rng.integers(0, 50)), int(rng.integers(0, 70))
+        h, w = int(rng.integers(3, 10)), int(rng.integers(3, 10))
+        grid[r : r + h, c : c + w] = np.where(rng.random((h, w)) < 0.1, W, F)[: 60 - r, : 80 - c]
+        changed = (r, min(r + h, 60) - 1, c, min(c + w, 80) - 1)
+        out = (
+            max(0, changed[0] - 1),
+            min(59, changed[1] + 1),
+            max(0, changed[2] - 1),
+            min(79, changed[3] + 1),
+        )
+        win = (max(0, out[0] - 1), min(59, out[1] + 1), max(0, out[2] - 1), min(79, out[3] + 1))
+        incremental.refresh(grid[win[0] : win[1] + 1, win[2] : win[3] + 1], win[0], win[2], out)
+    assert incremental.mask is not None
+    assert np.array_equal(incremental.mask, frontier_mask(grid))

@@ -1,0 +1,93 @@
+"""The simulator service over real Zenoh: sensors are published, navigation requests are answered."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import msgpack
+import pytest
+
+from sage.common import codec
+from sage.common.config import ZenohConfig
+from sage.common.errors import ErrorCode, RpcError
+from sage.common.schemas import ErrorReply, NavGoal, NavResult, NavSpin, OccupancyGrid, PoseStamped, RGBDFrame
+from sage.common.transport import Transport, open_session
+from sage.services.sim.adapter import SimService, SimServiceConfig
+from sage.services.sim.generator import generate_scene
+from sage.services.sim.scene import save_scene
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture
+def stack(tmp_path: Path, endpoint: str) -> Iterator[tuple[SimService, Transport]]:
+    save_scene(generate_scene(3), tmp_path / "scene")
+    config = SimServiceConfig(
+        instance="sim-test",
+        metrics_host="127.0.0.1",
+        scene_dir=str(tmp_path / "scene"),
+        time_scale=4.0,
+        zenoh=ZenohConfig(listen=[endpoint]),
+    )
+    service = SimService(config)
+    thread = threading.Thread(target=service.run, daemon=True)
+    thread.start()
+    session = open_session(ZenohConfig(connect=[endpoint]))
+    transport = Transport(session, "robot0")
+    tracker = transport.presence()
+    deadline = time.monotonic() + 60
+    while not tracker.is_alive("sim") and time.monotonic() < deadline:
+        time.sleep(0.1)
+    tracker.close()
+    try:
+        yield service, transport
+    finally:
+        transport.close()
+        session.close()
+        service.request_stop()
+        thread.join(20)
+
+
+def test_publishes_frames_map_and_pose(stack: tuple[SimService, Transport]) -> None:
+    _, transport = stack
+    frames = transport.latest("sensors/rgbd", RGBDFrame)
+    grids = transport.latest("map/occupancy", OccupancyGrid)
+    poses = transport.latest("state/pose", PoseStamped)
+    frame = frames.take(timeout_s=20)
+    grid = grids.take(timeout_s=20)
+    pose = poses.take(timeout_s=20)
+    assert frame is not None and grid is not None and pose is not None
+    assert frame.rgb.shape == (240, 320, 3) and frame.truth is not None
+    assert (frame.truth.instance_ids > 0).any() or frame.truth.categories == {}
+    assert grid.resolution_m == 0.05 and (grid.data == 0).any() and (grid.data == -1).any()
+
+
+def test_goto_spin_and_errors(stack: tuple[SimService, Transport]) -> None:
+    service, transport = stack
+    x, y, yaw = service.core.base_pose()
+    reply = transport.call("nav/spin", NavSpin(angle_rad=math.pi / 2), NavResult, timeout_s=60)
+    assert reply.state == "succeeded"
+    assert abs(math.remainder(reply.final_pose.yaw - (yaw + math.pi / 2), 2 * math.pi)) < 0.15
+    reply = transport.call("nav/goto", NavGoal(x=1000.0, y=1000.0), NavResult, timeout_s=60)
+    assert reply.state == "failed" and reply.reason
+    # a NaN goal never reaches the core: the codec refuses it with a message naming the field
+    payload = msgpack.packb({"s": "sage.NavGoal", "v": 1, "b": {"x": float("nan"), "y": 1.0}})
+    replies = list(transport.session.get(transport.key("nav/goto"), payload=payload, timeout=10))
+    assert len(replies) == 1 and replies[0].err is not None
+    error = codec.decode(replies[0].err.payload.to_bytes(), ErrorReply)
+    assert error.code == ErrorCode.INVALID and "x" in error.message and "finite" in error.message
+    reply = transport.call("nav/goto", NavGoal(x=x + 3.0, y=y, timeout_s=0.01), NavResult, timeout_s=30)
+    assert reply.state in ("timeout", "failed")
+    with pytest.raises(RpcError) as info:
+        transport.call(
+            "nav/spin",
+            NavSpin(angle_rad=0.0, timeout_s=1.0).model_copy(update={"angle_rad": 99.0}),
+            NavResult,
+            timeout_s=30,
+        )
+    assert info.value.code == ErrorCode.INVALID and "angle_rad" in info.value.message
+    assert service.state == "active"

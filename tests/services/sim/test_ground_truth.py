@@ -1,0 +1,120 @@
+"""Ground truth: instances, rooms, geodesic distances, success regions, collisions, visibility."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sage.services.sim.config import BaseConfig, GroundTruthConfig
+from sage.services.sim.ground_truth import GroundTruth, visible_pixels
+from sage.services.sim.scene import MeshData, ObjectPose, Part, SceneObject
+
+
+def _gt(scene, meshes=None) -> GroundTruth:
+    return GroundTruth(scene, GroundTruthConfig(), BaseConfig(), meshes)
+
+
+def _cell_mask(gt: GroundTruth, x: float, y: float) -> np.ndarray:
+    mask = np.zeros(gt.grid.shape, dtype=bool)
+    mask[gt.grid.cell_of(x, y)] = True
+    return mask
+
+
+def test_instances_carry_category_centroid_footprint_and_room(two_rooms, make_box) -> None:
+    gt = _gt(two_rooms(objects=[make_box(7, 6.0, 1.0, (1.0, 0.5, 0.8), category="desk", yaw=math.pi / 2)]))
+    info = gt.instances[7]
+    assert (info.category, info.color_name, info.room_id, info.room_type) == ("desk", "red", 2, "office")
+    np.testing.assert_allclose(info.centroid_xyz, (6.0, 1.0, 0.4), atol=1e-9)
+    np.testing.assert_allclose(info.bbox_min_xyz, (5.75, 0.5, 0.0), atol=1e-9)
+    assert sorted(info.footprint_xy) == sorted([(5.75, 0.5), (6.25, 0.5), (6.25, 1.5), (5.75, 1.5)])
+    assert gt.instances_of("desk") == [info] and gt.instances_of("bed") == []
+    assert gt.room_at(1.0, 1.0).room_type == "bedroom"  # type: ignore[union-attr]
+    assert gt.room_at(-3.0, 1.0) is None
+
+
+def test_geodesic_distance_in_an_open_room_is_the_straight_line(room_scene) -> None:
+    gt = _gt(room_scene(width=6.0, height=4.0))
+    d = gt.geodesic_distance((1.025, 2.025), _cell_mask(gt, 5.025, 2.025))
+    assert d == pytest.approx(4.0, abs=1e-9)
+    diagonal = gt.geodesic_distance((1.025, 1.025), _cell_mask(gt, 3.025, 3.025))
+    assert diagonal == pytest.approx(2.0 * math.sqrt(2.0), abs=1e-9)
+
+
+def test_geodesic_distance_goes_through_the_door_or_nowhere(two_rooms) -> None:
+    open_home = _gt(two_rooms(door=True))
+    d = open_home.geodesic_distance((1.0, 0.7), _cell_mask(open_home, 7.0, 0.7))
+    assert math.dist((1.0, 0.7), (4.0, 2.0)) + math.dist((4.0, 2.0), (7.0, 0.7)) - 0.3 < d < 8.0
+    closed = _gt(two_rooms(door=False))
+    assert math.isinf(closed.geodesic_distance((1.0, 0.7), _cell_mask(closed, 7.0, 0.7)))
+    with pytest.raises(ValueError, match="bool array of shape"):
+        closed.distance_field(np.zeros((3, 3), dtype=bool))
+
+
+def test_a_start_just_off_the_navigable_grid_snaps_to_it(room_scene) -> None:
+    gt = _gt(room_scene())
+    assert not gt.navigable[gt.grid.cell_of(0.2, 2.0)]
+    d = gt.geodesic_distance((0.2, 2.0), _cell_mask(gt, 3.025, 2.025))
+    assert 2.8 < d < 2.9
+    assert math.isinf(gt.geodesic_distance((-5.0, 2.0), _cell_mask(gt, 3.025, 2.025)))
+
+
+def test_success_region_surrounds_the_object_within_one_metre(room_scene, make_box) -> None:
+    gt = _gt(room_scene(width=8.0, height=6.0, objects=[make_box(1, 4.0, 3.0, (1.0, 1.0, 1.0))]))
+    region = gt.success_mask([1])
+    assert gt.navigable[region].all()
+    gx, gy = gt.grid.centers()
+    dx = np.maximum(np.abs(gx - 4.0) - 0.5, 0.0)
+    dy = np.maximum(np.abs(gy - 3.0) - 0.5, 0.0)
+    distance = np.hypot(dx, dy)
+    assert (distance[region] <= 1.0 + gt.grid.resolution_m).all()
+    assert region[(distance < 0.9) & (distance > 0.3)].all()
+    with pytest.raises(KeyError, match="no object instance with id 9"):
+        gt.success_mask([9])
+
+
+def test_collisions_use_the_true_geometry(room_scene, make_box) -> None:
+    gt = _gt(room_scene(objects=[make_box(1, 3.0, 2.0, (0.6, 0.6, 0.5))]))
+    assert gt.collides(3.0, 2.0)  # inside the box
+    assert gt.collides(3.0 + 0.3 + 0.1, 2.0)  # 0.1 m from its face: closer than the 0.18 m radius
+    assert not gt.collides(3.0 + 0.3 + 0.3, 2.0)
+    assert gt.collides(0.1, 1.0)  # against the wall
+    assert gt.collides(-1.0, 1.0)  # outside the home
+    assert gt.clearance_at(1.0, 2.0) == pytest.approx(0.95, abs=0.05)
+
+
+def test_overhangs_above_the_base_do_not_collide(room_scene, make_box) -> None:
+    shelf = make_box(1, 3.0, 2.0, (0.6, 0.6, 0.2), z=1.5)
+    gt = _gt(room_scene(objects=[shelf]))
+    assert not gt.collides(3.0, 2.0)
+    assert gt.footprint_mask([1])[gt.grid.cell_of(3.0, 2.0)]
+
+
+def test_mesh_objects_have_footprints(room_scene) -> None:
+    # a tetrahedron standing on its base: the footprint is a triangle inside its 1 x 1 m box
+    mesh = MeshData(
+        vertices=np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        triangles=np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]),
+    )
+    obj = SceneObject(
+        id=1,
+        category="sculpture",
+        color_rgb=(0.5, 0.5, 0.5),
+        pose=ObjectPose(x_m=3.0, y_m=2.0),
+        parts=[Part(shape="mesh", size_m=(1.0, 1.0, 1.0), mesh_file="t.ply")],
+    )
+    gt = _gt(room_scene(objects=[obj]), {"t.ply": mesh})
+    assert gt.obstacles[gt.grid.cell_of(2.7, 1.7)]  # near the right-angle corner
+    assert not gt.obstacles[gt.grid.cell_of(3.4, 2.4)]  # beyond the slanted face
+    assert gt.instances[1].centroid_xyz == pytest.approx((3.0, 2.0, 0.5))
+
+
+def test_visible_pixels_count_instance_ids() -> None:
+    image = np.zeros((4, 5), dtype=np.int32)
+    image[0, :3] = 2
+    image[3, 4] = 7
+    assert visible_pixels([2, 7, 9], image) == {2: 3, 7: 1, 9: 0}
+    assert visible_pixels([], image) == {}
+    with pytest.raises(ValueError, match="int32 HxW"):
+        visible_pixels([1], image.astype(np.int64))
