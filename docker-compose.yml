@@ -1,21 +1,210 @@
-# The SAGE stack: a Zenoh router and every service as its own container, all on the sim backends.
-# `docker compose up` runs it on any machine with Docker; see docs/operations.md.
+# The SAGE stack in containers: a Zenoh router, the five services, Prometheus and Grafana.
+#
+#   docker compose --profile cpu up                      # everything on the sim backends, no GPU needed
+#   docker compose --profile cpu up --scale detector=2   # two detector replicas share the frames
+#   docker compose --profile gpu up                      # scorer (BLIP-2), detector (YOLO-E) and memory
+#                                                        # (TSDF on CUDA:0) on an NVIDIA GPU, weights from ./models
+#   docker compose exec coordinator sage search bed toilet --connect tcp/zenoh:7447
+#
+# Grafana on http://127.0.0.1:3000 (dashboard "SAGE"), Prometheus on http://127.0.0.1:9090, the router on
+# tcp/127.0.0.1:7447 for `sage ping` and `sage search` from the host. Remote memory offload:
+# deploy/remote-memory/. Everything is explained in docs/operations.md.
+#
+# Each service is configured only through SAGE_<SERVICE>__<FIELD> variables (sage.common.config), which
+# the health check (`sage-healthcheck SERVICE`, deploy/healthcheck.py) reads as well. No SAGE service pins a
+# container name or a host port: replicas are told apart by their instance label (<hostname>-<pid>),
+# and Prometheus finds them by service name.
 name: sage
 
-x-service: &service
-  image: sage:latest
-  build:
+x-sage: &sage
+  image: sage:cpu
+  build: &sage-build
     context: .
     dockerfile: deploy/Dockerfile
+    args: { VARIANT: cpu }
+  init: true
   restart: unless-stopped
-  depends_on: [zenoh]
+  stop_grace_period: 20s
+  depends_on:
+    zenoh: { condition: service_healthy }
+  expose: ["9100"]
+
+x-sage-cuda: &sage-cuda
+  <<: *sage
+  image: sage:cuda
+  build:
+    <<: *sage-build
+    args: { VARIANT: cuda }
+  volumes: ["./models:/models:ro"]
+  deploy:
+    resources:
+      reservations:
+        devices:
+          - driver: nvidia
+            count: 1
+            capabilities: [gpu]
+
+x-health: &health
+  interval: 15s
+  timeout: 15s
+  retries: 4
+  start_period: 120s
+
+x-scorer-env: &scorer-env
+  SAGE_SCORER__ZENOH__MODE: client
+  SAGE_SCORER__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
+  SAGE_SCORER__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
+  SAGE_SCORER__METRICS_PORT: "9100"
+
+x-detector-env: &detector-env
+  SAGE_DETECTOR__ZENOH__MODE: client
+  SAGE_DETECTOR__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
+  SAGE_DETECTOR__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
+  SAGE_DETECTOR__METRICS_PORT: "9100"
+
+x-memory-env: &memory-env
+  SAGE_MEMORY__ZENOH__MODE: client
+  SAGE_MEMORY__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
+  SAGE_MEMORY__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
+  SAGE_MEMORY__METRICS_PORT: "9100"
+  SAGE_MEMORY__SNAPSHOT__DIRECTORY: /var/lib/sage/memory
 
 services:
   zenoh:
     image: eclipse/zenoh:1.10.2
-    command: ["--cfg", "scouting/multicast/enabled:false", "--cfg", "listen/endpoints:[\"tcp/0.0.0.0:7447\"]"]
-    ports: ["7447:7447"]
+    restart: unless-stopped
+    # The REST plugin answers the health check only, on the container's loopback.
+    command: ["-c", "/etc/zenoh/router.json5", "--rest-http-port", "127.0.0.1:8000"]
+    volumes: ["./deploy/zenoh/router.json5:/etc/zenoh/router.json5:ro"]
+    ports: ["127.0.0.1:7447:7447"]
+    healthcheck:
+      test: ["CMD", "wget", "-q", "-O", "/dev/null", "http://127.0.0.1:8000/@/*/router"]
+      interval: 5s
+      timeout: 3s
+      retries: 12
 
   sim:
-    <<: *service
-    command: ["run", "sim", "--mode", "client", "--connect", "tcp/zenoh:7447", "--set", "metrics_port=9100"]
+    <<: *sage
+    command: ["run", "sim"]
+    environment:
+      SAGE_SIM__ZENOH__MODE: client
+      SAGE_SIM__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
+      SAGE_SIM__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
+      SAGE_SIM__METRICS_PORT: "9100"
+      SAGE_SIM__SCENE_SEED: ${SAGE_SCENE_SEED:-1}
+    healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "sim"] }
+
+  coordinator:
+    <<: *sage
+    command: ["run", "coordinator"]
+    environment:
+      SAGE_COORDINATOR__ZENOH__MODE: client
+      SAGE_COORDINATOR__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
+      SAGE_COORDINATOR__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
+      SAGE_COORDINATOR__METRICS_PORT: "9100"
+    healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "coordinator"] }
+
+  # -- profile cpu: the perception services on their sim backends (the default config) ---------------
+  scorer:
+    <<: *sage
+    profiles: [cpu]
+    command: ["run", "scorer"]
+    environment: *scorer-env
+    healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "scorer"] }
+
+  detector:
+    <<: *sage
+    profiles: [cpu]
+    command: ["run", "detector"]
+    environment: *detector-env
+    healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "detector"] }
+
+  memory:
+    <<: *sage
+    profiles: [cpu]
+    command: ["run", "memory"]
+    environment: *memory-env
+    volumes: ["memory-data:/var/lib/sage/memory"]
+    healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "memory"] }
+
+  # -- profile gpu: the real models on an NVIDIA GPU ------------------------------------------------
+  # Each joins the network under the plain service name as well, so Prometheus (and anyone else) finds
+  # it as `scorer`, `detector` or `memory` whichever profile runs.
+  scorer-gpu:
+    <<: *sage-cuda
+    profiles: [gpu]
+    command: ["run", "scorer"]
+    environment:
+      <<: *scorer-env
+      SAGE_SCORER__BACKEND: blip2
+      SAGE_SCORER__DEVICE: cuda
+      SAGE_SCORER__BLIP2__MODEL_PATH: /models/blip2-itm-vit-g
+    networks: { default: { aliases: [scorer] } }
+    healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "scorer"] }
+
+  detector-gpu:
+    <<: *sage-cuda
+    profiles: [gpu]
+    command: ["run", "detector"]
+    environment:
+      <<: *detector-env
+      SAGE_DETECTOR__BACKEND: yoloe
+      SAGE_DETECTOR__DEVICE: cuda
+      SAGE_DETECTOR__YOLOE__WEIGHTS_PATH: /models/yoloe-11s-seg.pt
+      SAGE_DETECTOR__YOLOE__TEXT_EMBEDDINGS_PATH: /models/yoloe-11s-prompts.npz
+    networks: { default: { aliases: [detector] } }
+    healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "detector"] }
+
+  memory-gpu:
+    <<: *sage-cuda
+    profiles: [gpu]
+    command: ["run", "memory"]
+    environment:
+      <<: *memory-env
+      SAGE_MEMORY__DEVICE: "CUDA:0"
+    volumes: ["./models:/models:ro", "memory-data:/var/lib/sage/memory"]
+    networks: { default: { aliases: [memory] } }
+    healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "memory"] }
+
+  # -- observability ----------------------------------------------------------------------------------
+  prometheus:
+    image: prom/prometheus:v2.53.0
+    restart: unless-stopped
+    command:
+      - --config.file=/etc/prometheus/prometheus.yml
+      - --storage.tsdb.path=/prometheus
+      - --storage.tsdb.retention.time=15d
+    volumes:
+      - ./deploy/prometheus:/etc/prometheus:ro
+      - prometheus-data:/prometheus
+    ports: ["127.0.0.1:9090:9090"]
+    healthcheck:
+      test: ["CMD", "wget", "-q", "-O", "/dev/null", "http://127.0.0.1:9090/-/ready"]
+      interval: 10s
+      timeout: 5s
+      retries: 6
+
+  grafana:
+    image: grafana/grafana:11.1.0
+    restart: unless-stopped
+    depends_on:
+      prometheus: { condition: service_healthy }
+    environment:
+      GF_AUTH_ANONYMOUS_ENABLED: "true"
+      GF_AUTH_ANONYMOUS_ORG_ROLE: Viewer
+      GF_USERS_ALLOW_SIGN_UP: "false"
+      GF_DASHBOARDS_DEFAULT_HOME_DASHBOARD_PATH: /etc/grafana/provisioning/dashboards/sage-overview.json
+    volumes:
+      - ./deploy/grafana/provisioning:/etc/grafana/provisioning:ro
+      - grafana-data:/var/lib/grafana
+    ports: ["127.0.0.1:3000:3000"]
+    healthcheck:
+      test: ["CMD", "wget", "-q", "-O", "/dev/null", "http://127.0.0.1:3000/api/health"]
+      interval: 10s
+      timeout: 5s
+      retries: 6
+
+volumes:
+  memory-data:
+  prometheus-data:
+  grafana-data:

@@ -43,7 +43,13 @@ class ZenohConfig(StrictModel):
     )
     multicast_scouting: bool = Field(default=False, description="discover peers by UDP multicast")
     shared_memory: bool = Field(default=True, description="large payloads between local processes via SHM")
-    config_file: str | None = Field(default=None, description="a zenoh JSON5 file applied before the above")
+    config_file: str | None = Field(
+        default=None, description="a zenoh JSON5 file; the fields above override it only where set explicitly"
+    )
+    user: str | None = Field(default=None, description="user name for Zenoh user/password authentication")
+    password_file: str | None = Field(
+        default=None, description="file holding the password (kept out of configs)"
+    )
 
 
 class ServiceSettings(StrictModel):

@@ -24,6 +24,7 @@ from prometheus_client import (
 
 log = logging.getLogger(__name__)
 
+BYTE_BUCKETS = tuple(float(2**k) for k in range(8, 27, 2))
 LATENCY_BUCKETS_S = (0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0)
 
 
@@ -68,6 +69,13 @@ class ServiceMetrics:
         self._received = Counter(
             "sage_messages_received_total", "Messages received and accepted", [*labels, "key"], registry=r
         )
+        self._bytes = Histogram(
+            "sage_message_bytes",
+            "Size of received payloads (bandwidth per frame for a remote consumer)",
+            [*labels, "key"],
+            buckets=BYTE_BUCKETS,
+            registry=r,
+        )
         self._queue_depth = Gauge(
             "sage_queue_depth", "Items waiting in a queue", [*labels, "queue"], registry=r
         )
@@ -105,6 +113,9 @@ class ServiceMetrics:
 
     def message_received(self, key: str) -> None:
         self._received.labels(**self._l(), key=key).inc()
+
+    def observe_message_bytes(self, key: str, size: int) -> None:
+        self._bytes.labels(**self._l(), key=key).observe(size)
 
     def set_queue_depth(self, queue: str, depth: int) -> None:
         self._queue_depth.labels(**self._l(), queue=queue).set(depth)

@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Generic, TypeVar
 
 import zenoh
@@ -39,15 +40,32 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
 
 
 def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
-    """Translate our config into Zenoh's (file first, then the explicit fields win)."""
+    """Translate our config into Zenoh's.
+
+    Without a JSON5 file every field applies; with one, only the fields set explicitly override it, so
+    a file's own ``shared_memory: false`` is not undone by our default.
+    """
     conf = zenoh.Config.from_file(cfg.config_file) if cfg.config_file else zenoh.Config()
-    conf.insert_json5("mode", json.dumps(cfg.mode))
-    if cfg.connect:
-        conf.insert_json5("connect/endpoints", json.dumps(cfg.connect))
-    if cfg.listen:
-        conf.insert_json5("listen/endpoints", json.dumps(cfg.listen))
-    conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
-    conf.insert_json5("transport/shared_memory/enabled", json.dumps(cfg.shared_memory))
+    fields = cfg.model_fields_set if cfg.config_file else set(type(cfg).model_fields)
+    settings = {
+        "mode": ("mode", cfg.mode),
+        "connect": ("connect/endpoints", cfg.connect),
+        "listen": ("listen/endpoints", cfg.listen),
+        "multicast_scouting": ("scouting/multicast/enabled", cfg.multicast_scouting),
+        "shared_memory": ("transport/shared_memory/enabled", cfg.shared_memory),
+    }
+    for name, (key, value) in settings.items():
+        if name in fields and not (name in ("connect", "listen") and not value):
+            conf.insert_json5(key, json.dumps(value))
+    if cfg.user is not None:
+        if cfg.password_file is None:
+            raise SageError(ErrorCode.BAD_REQUEST, "zenoh.user is set but zenoh.password_file is not")
+        try:
+            password = Path(cfg.password_file).read_text().strip()
+        except OSError as exc:
+            raise SageError(ErrorCode.BAD_REQUEST, f"cannot read zenoh.password_file: {exc}") from exc
+        conf.insert_json5("transport/auth/usrpwd/user", json.dumps(cfg.user))
+        conf.insert_json5("transport/auth/usrpwd/password", json.dumps(password))
     return conf
 
 
@@ -216,6 +234,8 @@ class Transport:
         key = self.key(suffix)
 
         def on_payload(payload: bytes) -> None:
+            if self.metrics is not None:
+                self.metrics.observe_message_bytes(key, len(payload))
             try:
                 message = codec.decode(payload, schema, self.max_message_bytes)
             except CodecError as exc:
@@ -292,9 +312,16 @@ class Transport:
                     raise RpcError(exc.code, f"reply from {key}: {exc.message}") from exc
             if reply.err is None:
                 continue
+            raw = reply.err.payload.to_bytes()
             try:
-                err = codec.decode(reply.err.payload.to_bytes(), ErrorReply)
+                err = codec.decode(raw, ErrorReply)
             except CodecError as exc:
+                if (
+                    "timeout" in raw.decode("utf-8", "replace").lower()
+                ):  # Zenoh's own reply to a late queryable
+                    raise RpcError(
+                        ErrorCode.TIMEOUT, f"{key} did not answer within {timeout_s:.1f} s"
+                    ) from exc
                 raise RpcError(
                     ErrorCode.MALFORMED, f"unreadable error reply from {key}: {exc.message}"
                 ) from exc

@@ -229,7 +229,7 @@ def cmd_ping(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    module = importlib.import_module(BENCHMARKS[args.bench])
+    module = importlib.import_module(BENCHMARKS[args.bench][0])
     result = module.run(args)
     if args.json:
         print(json.dumps(result, indent=2))
@@ -251,7 +251,7 @@ def _format_result(result: dict, indent: str = "") -> str:
     return "\n".join(lines)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sage", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -346,11 +346,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="run a benchmark", description="Run a benchmark; medians and ratios.")
     bsub = p.add_subparsers(dest="bench", required=True, metavar="NAME")
-    for name, module_path in BENCHMARKS.items():
-        module = importlib.import_module(module_path)
-        bp = bsub.add_parser(name, help=(module.__doc__ or "").strip().splitlines()[0])
+    # a benchmark's module (and its heavy imports) loads only when that benchmark is asked for
+    asked = argv[argv.index("bench") + 1] if "bench" in argv[:-1] else None
+    for name, (module_path, help_text) in BENCHMARKS.items():
+        bp = bsub.add_parser(name, help=help_text, description=help_text)
         bp.add_argument("--json", action="store_true", help="print JSON")
-        module.add_arguments(bp)
+        if name == asked:
+            importlib.import_module(module_path).add_arguments(bp)
         bp.set_defaults(func=cmd_bench)
 
     for command, (help_text, module_paths) in COMMAND_MODULES.items():
@@ -371,7 +373,8 @@ def _exit_on_sigterm() -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,

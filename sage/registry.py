@@ -14,12 +14,16 @@ SERVICES: dict[str, str] = {
     "coordinator": "sage.services.coordinator.adapter:CoordinatorService",
 }
 
-BENCHMARKS: dict[str, str] = {
-    "transport": "sage.bench.transport",
-    "sim": "sage.bench.sim",
-    "perception": "sage.bench.perception",
-    "memory": "sage.bench.memory",
-    "coordinator": "sage.bench.coordinator",
+#: benchmark name -> (module with ``add_arguments`` and ``run``, one-line description)
+BENCHMARKS: dict[str, tuple[str, str]] = {
+    "transport": (
+        "sage.bench.transport",
+        "a 640x480 RGB-D frame between processes: our codec against raw Zenoh",
+    ),
+    "sim": ("sage.bench.sim", "simulator: rendering rate, scene generation, sim-time speed"),
+    "perception": ("sage.bench.perception", "per-frame latency of every scorer and detector backend"),
+    "memory": ("sage.bench.memory", "memory: integration rate, query latency by size, bytes per block"),
+    "coordinator": ("sage.bench.coordinator", "one coordinator cycle on a 1000x1000 map"),
 }
 
 

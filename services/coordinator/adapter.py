@@ -123,6 +123,15 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
         t.serve("search/status", TaskRef, lambda _: self._status())
         t.serve("search/result", TaskRef, self._result)
         t.serve("search/view", Empty, lambda _: self._views())
+        for outcome in (
+            "found",
+            "not_found",
+            "timeout",
+            "canceled",
+        ):  # start at 0 so increase() sees the first
+            self.metrics.count(
+                "sage_search_outcomes_total", "Searches ended, by outcome", 0.0, outcome=outcome
+            )
         self._presence = t.presence()
         self._presence.add_listener(self._on_presence)
         for source in SOURCES:

@@ -22,7 +22,7 @@ import enum
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from collections.abc import Sequence as Seq
-from typing import Generic, TypeVar
+from typing import ClassVar, Generic, TypeVar
 
 B = TypeVar("B")
 
@@ -83,76 +83,71 @@ class _Composite(Node[B]):
             child.halt(bb)
 
 
-class Sequence(_Composite[B]):
+class _Ordered(_Composite[B]):
+    """Ticks children in order, resuming the running one, until one returns ``decisive``."""
+
+    decisive: ClassVar[Status]
+    exhausted: ClassVar[Status]
+
+    def __init__(self, name: str, children: Seq[Node[B]]) -> None:
+        super().__init__(name, children)
+        self._index = 0
+
+    def _tick(self, bb: B) -> Status:
+        while self._index < len(self._children):
+            status = self._children[self._index].tick(bb)
+            if status is Status.RUNNING:
+                return status
+            if status is self.decisive:
+                self._index = 0
+                return status
+            self._index += 1
+        self._index = 0
+        return self.exhausted
+
+    def _halt(self, bb: B) -> None:
+        super()._halt(bb)
+        self._index = 0
+
+
+class Sequence(_Ordered[B]):
     """Ticks children in order, resuming the running one; fails at the first failure."""
 
-    def __init__(self, name: str, children: Seq[Node[B]]) -> None:
-        super().__init__(name, children)
-        self._index = 0
-
-    def _tick(self, bb: B) -> Status:
-        while self._index < len(self._children):
-            status = self._children[self._index].tick(bb)
-            if status is Status.RUNNING:
-                return status
-            if status is Status.FAILURE:
-                self._index = 0
-                return status
-            self._index += 1
-        self._index = 0
-        return Status.SUCCESS
-
-    def _halt(self, bb: B) -> None:
-        super()._halt(bb)
-        self._index = 0
+    decisive = Status.FAILURE
+    exhausted = Status.SUCCESS
 
 
-class ReactiveSequence(_Composite[B]):
-    """Ticks every child from the first on each tick; a failing child halts the rest."""
-
-    def _tick(self, bb: B) -> Status:
-        for i, child in enumerate(self._children):
-            status = child.tick(bb)
-            if status is not Status.SUCCESS:
-                self._halt_after(bb, i)
-                return status
-        return Status.SUCCESS
-
-
-class Fallback(_Composite[B]):
+class Fallback(_Ordered[B]):
     """Tries children in order, resuming the running one; succeeds at the first success."""
 
-    def __init__(self, name: str, children: Seq[Node[B]]) -> None:
-        super().__init__(name, children)
-        self._index = 0
-
-    def _tick(self, bb: B) -> Status:
-        while self._index < len(self._children):
-            status = self._children[self._index].tick(bb)
-            if status is Status.RUNNING:
-                return status
-            if status is Status.SUCCESS:
-                self._index = 0
-                return status
-            self._index += 1
-        self._index = 0
-        return Status.FAILURE
-
-    def _halt(self, bb: B) -> None:
-        super()._halt(bb)
-        self._index = 0
+    decisive = Status.SUCCESS
+    exhausted = Status.FAILURE
 
 
-class ReactiveFallback(_Composite[B]):
-    """Tries every child from the first on each tick; a child that succeeds or runs halts the later ones."""
+class _Reactive(_Composite[B]):
+    """Ticks every child from the first on each tick while they return ``passing``; halts the rest."""
+
+    passing: ClassVar[Status]
 
     def _tick(self, bb: B) -> Status:
         for i, child in enumerate(self._children):
             status = child.tick(bb)
-            if status is not Status.FAILURE:
+            if status is not self.passing:
                 self._halt_after(bb, i)
                 return status
-        return Status.FAILURE
+        return self.passing
+
+
+class ReactiveSequence(_Reactive[B]):
+    """Ticks every child from the first on each tick; a failing (or running) child halts the rest."""
+
+    passing = Status.SUCCESS
+
+
+class ReactiveFallback(_Reactive[B]):
+    """Tries every child from the first on each tick; a child that succeeds or runs halts the later ones."""
+
+    passing = Status.FAILURE
 
 
 class Decorator(Node[B]):

@@ -42,39 +42,39 @@ config:
   tsdf.block_resolution: {default: 8, description: voxels per block edge (8 or 16)}
   tsdf.block_count: {default: 50000, description: block budget; memory for it is reserved at start}
   tsdf.integration_chunk_blocks: {default: 2048, description: blocks per Open3D integrate call (hash map headroom)}
-  tsdf.depth_min_m: {default: 0.1}
-  tsdf.depth_max_m: {default: 5.0}
+  tsdf.depth_min_m: {default: 0.1, description: "nearer returns are ignored"}
+  tsdf.depth_max_m: {default: 5.0, description: "farther returns are ignored"}
   tsdf.depth_scale: {default: 1000.0, description: units per metre of uint16 depth}
   tsdf.trunc_voxel_multiplier: {default: 4.0, description: truncation distance in voxels}
   keyframe.translation_m: {default: 0.5, description: a keyframe is this far from every earlier one ...}
   keyframe.rotation_deg: {default: 30.0, description: ... or turned this much from it}
   semantics.slots_per_block: {default: 64, description: labelled voxels kept per block}
   semantics.confidence_max: {default: 5.0, description: cap of the per-voxel winner-take-all confidence}
-  semantics.association_stride_px: {default: 2}
-  semantics.min_iou: {default: 0.1}
-  semantics.min_similarity: {default: 0.6}
-  semantics.min_containment: {default: 0.5}
-  semantics.iou_weight: {default: 1.0}
-  semantics.similarity_weight: {default: 0.5}
-  retrieval.top_k: {default: 10}
-  retrieval.max_top_k: {default: 100}
-  retrieval.leaf_size_m: {default: 0.03}
-  retrieval.cluster_tolerance_m: {default: 0.15}
-  retrieval.min_points: {default: 100}
-  retrieval.max_points: {default: 25000}
-  retrieval.percentile: {default: 75.0}
+  semantics.association_stride_px: {default: 2, description: "pixel stride of the overlap images used for association"}
+  semantics.min_iou: {default: 0.1, description: "a match needs this IoU (OpenFusion: 0.1)"}
+  semantics.min_similarity: {default: 0.6, description: "a match needs this embedding cosine similarity"}
+  semantics.min_containment: {default: 0.5, description: "an unmatched segment lying this much inside a similar region joins it (over-segmentation)"}
+  semantics.iou_weight: {default: 1.0, description: "weight of IoU in the assignment"}
+  semantics.similarity_weight: {default: 0.5, description: "weight of cosine similarity in the assignment"}
+  retrieval.top_k: {default: 10, description: "regions retrieved per query (thesis: 10, swept 5 to 25)"}
+  retrieval.max_top_k: {default: 100, description: "largest top_k a request may ask for"}
+  retrieval.leaf_size_m: {default: 0.03, description: "voxel-grid downsampling leaf"}
+  retrieval.cluster_tolerance_m: {default: 0.15, description: "Euclidean clustering distance"}
+  retrieval.min_points: {default: 100, description: "smallest cluster kept (points after downsampling)"}
+  retrieval.max_points: {default: 25000, description: "largest cluster kept (points after downsampling)"}
+  retrieval.percentile: {default: 75.0, description: "cluster score percentile (eq. 18)"}
   retrieval.group_similarity: {default: 0.8, description: "regions this similar are clustered together; null: all top-k points together"}
   retrieval.similarity_low: {default: 0.0, description: cosine mapped to point score 0}
   retrieval.similarity_high: {default: 1.0, description: cosine mapped to point score 1}
   snapshot.directory: {default: null, description: snapshot folder; null disables snapshots}
-  snapshot.every_keyframes: {default: 50}
-  snapshot.every_s: {default: 300.0}
-  snapshot.keep: {default: 3}
-  snapshot.restore_on_start: {default: true}
-  sim.seed: {default: 0}
-  sim.noise_std: {default: 0.3}
-  sim.confidence_mean: {default: 0.8}
-  sim.confidence_std: {default: 0.1}
-  sim.split_probability: {default: 0.1}
-  sim.merge_probability: {default: 0.1}
-  sim.min_segment_px: {default: 50}
+  snapshot.every_keyframes: {default: 50, description: "snapshot after this many new keyframes; 0: never"}
+  snapshot.every_s: {default: 300.0, description: "snapshot this often while the map changes; 0: never"}
+  snapshot.keep: {default: 3, description: "snapshots kept; older ones are deleted"}
+  snapshot.restore_on_start: {default: true, description: "load the newest valid snapshot at start"}
+  sim.seed: {default: 0, description: "noise seed; each frame's content picks its stream"}
+  sim.noise_std: {default: 0.3, description: "relative norm of the embedding noise"}
+  sim.confidence_mean: {default: 0.8, description: "mean segment confidence"}
+  sim.confidence_std: {default: 0.1, description: "spread of segment confidence"}
+  sim.split_probability: {default: 0.1, description: "chance that a segment is split in two (over-segmentation)"}
+  sim.merge_probability: {default: 0.1, description: "chance that two touching segments merge (under-segmentation)"}
+  sim.min_segment_px: {default: 50, description: "smaller instance segments are not reported"}

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import math
-import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import msgpack
 import pytest
 
 from sage.common import codec
-from sage.common.config import ZenohConfig
 from sage.common.errors import ErrorCode, RpcError
 from sage.common.schemas import (
     Ack,
@@ -28,7 +27,7 @@ from sage.common.schemas import (
     RGBDFrame,
     SimTruthMsg,
 )
-from sage.common.transport import Transport, open_session
+from sage.common.transport import Transport
 from sage.services.memory.adapter import MemoryService, MemoryServiceConfig
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore
@@ -38,7 +37,9 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture
-def memory(tmp_path: Path, endpoint: str) -> Iterator[tuple[MemoryService, Transport]]:
+def memory(
+    tmp_path: Path, endpoint: str, service_runner: Callable[..., Any]
+) -> Iterator[tuple[MemoryService, Transport]]:
     config = MemoryServiceConfig.model_validate(
         {
             "instance": "mem-test",
@@ -49,22 +50,8 @@ def memory(tmp_path: Path, endpoint: str) -> Iterator[tuple[MemoryService, Trans
         }
     )
     service = MemoryService(config)
-    thread = threading.Thread(target=service.run, daemon=True)
-    thread.start()
-    session = open_session(ZenohConfig(connect=[endpoint]))
-    transport = Transport(session, "robot0")
-    tracker = transport.presence()
-    deadline = time.monotonic() + 60
-    while not tracker.is_alive("memory") and time.monotonic() < deadline:
-        time.sleep(0.1)
-    tracker.close()
-    try:
+    with service_runner(service, endpoint) as transport:
         yield service, transport
-    finally:
-        transport.close()
-        session.close()
-        service.request_stop()
-        thread.join(20)
 
 
 def _tour(transport: Transport) -> SimCore:

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import math
-import threading
-import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import msgpack
 import pytest
@@ -15,7 +14,7 @@ from sage.common import codec
 from sage.common.config import ZenohConfig
 from sage.common.errors import ErrorCode, RpcError
 from sage.common.schemas import ErrorReply, NavGoal, NavResult, NavSpin, OccupancyGrid, PoseStamped, RGBDFrame
-from sage.common.transport import Transport, open_session
+from sage.common.transport import Transport
 from sage.services.sim.adapter import SimService, SimServiceConfig
 from sage.services.sim.generator import generate_scene
 from sage.services.sim.scene import save_scene
@@ -24,7 +23,9 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture
-def stack(tmp_path: Path, endpoint: str) -> Iterator[tuple[SimService, Transport]]:
+def stack(
+    tmp_path: Path, endpoint: str, service_runner: Callable[..., Any]
+) -> Iterator[tuple[SimService, Transport]]:
     save_scene(generate_scene(3), tmp_path / "scene")
     config = SimServiceConfig(
         instance="sim-test",
@@ -34,22 +35,8 @@ def stack(tmp_path: Path, endpoint: str) -> Iterator[tuple[SimService, Transport
         zenoh=ZenohConfig(listen=[endpoint]),
     )
     service = SimService(config)
-    thread = threading.Thread(target=service.run, daemon=True)
-    thread.start()
-    session = open_session(ZenohConfig(connect=[endpoint]))
-    transport = Transport(session, "robot0")
-    tracker = transport.presence()
-    deadline = time.monotonic() + 60
-    while not tracker.is_alive("sim") and time.monotonic() < deadline:
-        time.sleep(0.1)
-    tracker.close()
-    try:
+    with service_runner(service, endpoint) as transport:
         yield service, transport
-    finally:
-        transport.close()
-        session.close()
-        service.request_stop()
-        thread.join(20)
 
 
 def test_publishes_frames_map_and_pose(stack: tuple[SimService, Transport]) -> None:

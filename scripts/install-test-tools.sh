@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Debian tools the deployment tests need (tests/deploy/): Prometheus with promtool, iproute2 (ip netns,
+# tc) and openssl (make-certs.sh). Installs only what is missing; safe to run again. The Compose binary
+# the tests call comes with the dev extras (compose-go in pyproject.toml), not from here.
+set -euo pipefail
+
+missing=()
+command -v promtool >/dev/null && command -v prometheus >/dev/null || missing+=(prometheus)
+command -v ip >/dev/null && command -v tc >/dev/null || missing+=(iproute2)
+command -v openssl >/dev/null || missing+=(openssl)
+[ ${#missing[@]} -eq 0 ] && exit 0
+
+if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
+echo "install-test-tools: installing ${missing[*]}"
+$SUDO apt-get update -qq
+# policy-rc.d exit 101: the prometheus package must not start a system-wide server here; the tests start
+# their own on loopback with a temporary config.
+policy=/usr/sbin/policy-rc.d
+if [ ! -e "$policy" ]; then
+  printf '#!/bin/sh\nexit 101\n' | $SUDO tee "$policy" >/dev/null
+  $SUDO chmod +x "$policy"
+  trap '$SUDO rm -f "$policy"' EXIT
+fi
+DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+command -v promtool >/dev/null && command -v ip >/dev/null && command -v tc >/dev/null

@@ -1,0 +1,244 @@
+"""docker-compose.yml, the remote-memory compose files and the Dockerfile, checked without a Docker engine.
+
+The real Compose implementation (compose-go's binary) validates and normalises every combination of
+files and profiles; the normalised model is then checked for what the deployment promises: the router
+pinned to the Python package's Zenoh version, replicas that can scale, GPU reservations, environment
+that the services' own config models accept, health checks that probe their own service.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import re
+import subprocess
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sage.common.config import load_config
+from sage.registry import service_class
+
+REPO = Path(__file__).resolve().parents[2]
+ROBOT_OVERRIDE = "deploy/remote-memory/docker-compose.robot.yml"
+MEMORY_HOST = "deploy/remote-memory/docker-compose.memory-host.yml"
+COMBINATIONS = [
+    (["docker-compose.yml"], "cpu"),
+    (["docker-compose.yml"], "gpu"),
+    (["docker-compose.yml", ROBOT_OVERRIDE], "cpu"),
+    (["docker-compose.yml", ROBOT_OVERRIDE], "gpu"),
+    ([MEMORY_HOST], "cpu"),
+    ([MEMORY_HOST], "gpu"),
+]
+SAGE_IMAGES = ("sage:cpu", "sage:cuda")
+
+
+def compose(compose_bin: str, files: list[str], profile: str, *args: str) -> subprocess.CompletedProcess[str]:
+    argv = [compose_bin, *(a for f in files for a in ("-f", f)), "--profile", profile, *args]
+    return subprocess.run(argv, capture_output=True, text=True, cwd=REPO, timeout=60, check=False)
+
+
+def model(compose_bin: str, files: list[str], profile: str) -> dict[str, Any]:
+    """The normalised model Compose makes of ``files`` with ``profile`` (a fresh copy per call)."""
+    return json.loads(_normalised(compose_bin, tuple(files), profile))
+
+
+@functools.cache
+def _normalised(compose_bin: str, files: tuple[str, ...], profile: str) -> str:
+    result = compose(compose_bin, list(files), profile, "config", "--format", "json")
+    assert result.returncode == 0, result.stderr
+    return result.stdout
+
+
+def sage_services(config: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    return {name: svc for name, svc in config["services"].items() if svc.get("image") in SAGE_IMAGES}
+
+
+def sage_name(svc: dict[str, Any]) -> str:
+    """The SAGE service a container runs: the NAME of its `run NAME` command."""
+    command = svc["command"]
+    assert command[0] == "run" and len(command) == 2, f"a SAGE container runs `sage run NAME`, not {command}"
+    return str(command[1])
+
+
+@pytest.mark.parametrize(
+    ("files", "profile"), COMBINATIONS, ids=lambda v: v if isinstance(v, str) else "+".join(v)
+)
+def test_compose_files_validate(compose_bin: str, files: list[str], profile: str) -> None:
+    result = compose(compose_bin, files, profile, "config", "-q")
+    assert result.returncode == 0, result.stderr
+
+
+def test_router_image_is_the_python_package_version(compose_bin: str) -> None:
+    dependencies = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["dependencies"]
+    (pin,) = [d for d in dependencies if d.startswith("eclipse-zenoh==")]
+    image = f"eclipse/zenoh:{pin.partition('==')[2]}"
+    services = model(compose_bin, ["docker-compose.yml", ROBOT_OVERRIDE], "cpu")["services"]
+    assert services["zenoh"]["image"] == image
+    assert services["zenoh-gateway"]["image"] == image
+
+
+@pytest.mark.parametrize(
+    ("files", "profile"), COMBINATIONS, ids=lambda v: v if isinstance(v, str) else "+".join(v)
+)
+def test_sage_containers_are_configured_by_their_own_environment(
+    compose_bin: str, files: list[str], profile: str
+) -> None:
+    """Every variable names the container's own service and the service's config model accepts it."""
+    services = sage_services(model(compose_bin, files, profile))
+    assert services
+    for compose_name, svc in services.items():
+        name = sage_name(svc)
+        env = {k: str(v) for k, v in svc["environment"].items()}
+        foreign = [k for k in env if not k.startswith(f"SAGE_{name.upper()}__")]
+        assert not foreign, f"{compose_name}: variables of another service: {foreign}"
+        config = load_config(service_class(name).config_model, name, environ=env)
+        assert config.zenoh.mode == "client"
+        assert config.metrics_port == 9100, f"{compose_name}: Prometheus scrapes port 9100"
+        assert "9100" in [str(p) for p in svc.get("expose", [])] or svc.get("ports"), compose_name
+
+
+def test_services_reach_the_router_by_name(compose_bin: str) -> None:
+    for profile in ("cpu", "gpu"):
+        config = model(compose_bin, ["docker-compose.yml"], profile)
+        for compose_name, svc in sage_services(config).items():
+            name = sage_name(svc)
+            connect = json.loads(svc["environment"][f"SAGE_{name.upper()}__ZENOH__CONNECT"])
+            assert connect == ["tcp/zenoh:7447"], compose_name
+            assert svc["depends_on"]["zenoh"]["condition"] == "service_healthy"
+    router = model(compose_bin, ["docker-compose.yml"], "cpu")["services"]["zenoh"]
+    assert "/etc/zenoh/router.json5" in router["command"]
+    assert router["ports"][0]["host_ip"] == "127.0.0.1", "the router is published on the host's loopback only"
+
+
+@pytest.mark.parametrize(("profile", "detector"), [("cpu", "detector"), ("gpu", "detector-gpu")])
+def test_compose_accepts_two_detectors(compose_bin: str, profile: str, detector: str, tmp_path: Path) -> None:
+    """What `--scale detector=2` asks for, as a file: Compose refuses it for a service with a fixed name."""
+    override = tmp_path / "scale.yml"
+    override.write_text(f"services:\n  {detector}:\n    scale: 2\n")
+    result = compose(
+        compose_bin, ["docker-compose.yml", str(override)], profile, "config", "--format", "json"
+    )
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["services"][detector]["scale"] == 2
+
+
+@pytest.mark.parametrize("profile", ["cpu", "gpu"])
+def test_replicas_can_scale(compose_bin: str, profile: str) -> None:
+    """Replicas need containers without a fixed name or host port: metrics are exposed, not published."""
+    for compose_name, svc in sage_services(model(compose_bin, ["docker-compose.yml"], profile)).items():
+        assert "container_name" not in svc, compose_name
+        assert not svc.get("ports"), f"{compose_name} publishes host ports: replicas would collide"
+        assert [str(p) for p in svc["expose"]] == ["9100"], compose_name
+
+
+def test_profiles_choose_backends(compose_bin: str) -> None:
+    """cpu runs the sim backends (the default config); gpu the real models on CUDA."""
+    wanted = {
+        "cpu": {"scorer": ("sim", "cpu"), "detector": ("sim", "cpu"), "memory": ("sim", "CPU:0")},
+        "gpu": {"scorer": ("blip2", "cuda"), "detector": ("yoloe", "cuda"), "memory": ("sim", "CUDA:0")},
+    }
+    for profile, backends in wanted.items():
+        services = sage_services(model(compose_bin, ["docker-compose.yml"], profile))
+        found = {}
+        for svc in services.values():
+            name = sage_name(svc)
+            config = load_config(service_class(name).config_model, name, environ=svc["environment"])
+            if name in backends:
+                found[name] = (config.backend, config.device)
+        assert found == backends, profile
+        assert {sage_name(s) for s in services.values()} == {
+            "sim",
+            "scorer",
+            "detector",
+            "memory",
+            "coordinator",
+        }
+
+
+def test_gpu_profile_reserves_an_nvidia_gpu_and_mounts_the_models(compose_bin: str) -> None:
+    services = model(compose_bin, ["docker-compose.yml"], "gpu")["services"]
+    for compose_name in ("scorer-gpu", "detector-gpu", "memory-gpu"):
+        svc = services[compose_name]
+        assert svc["image"] == "sage:cuda" and svc["build"]["args"] == {"VARIANT": "cuda"}
+        (device,) = svc["deploy"]["resources"]["reservations"]["devices"]
+        assert device["driver"] == "nvidia" and "gpu" in device["capabilities"], compose_name
+        (models,) = [v for v in svc["volumes"] if v["target"] == "/models"]
+        assert models["read_only"] and Path(models["source"]) == REPO / "models", compose_name
+        plain = compose_name.removesuffix("-gpu")
+        assert plain in svc["networks"]["default"]["aliases"], f"{compose_name} must answer as {plain}"
+    for compose_name in ("sim", "coordinator"):
+        assert "deploy" not in services[compose_name], f"{compose_name} needs no GPU"
+
+
+def test_health_checks_probe_their_own_service(compose_bin: str) -> None:
+    for files, profile in COMBINATIONS:
+        for compose_name, svc in sage_services(model(compose_bin, files, profile)).items():
+            assert svc["healthcheck"]["test"] == ["CMD", "sage-healthcheck", sage_name(svc)], compose_name
+    services = model(compose_bin, ["docker-compose.yml", ROBOT_OVERRIDE], "cpu")["services"]
+    for router in ("zenoh", "zenoh-gateway"):
+        assert "--rest-http-port" in services[router]["command"], (
+            f"{router}: its health check asks the REST plugin"
+        )
+
+
+@pytest.mark.parametrize("profile", ["cpu", "gpu"])
+def test_robot_override_swaps_the_memory_for_a_tls_gateway(compose_bin: str, profile: str) -> None:
+    services = model(compose_bin, ["docker-compose.yml", ROBOT_OVERRIDE], profile)["services"]
+    assert not [n for n, s in sage_services({"services": services}).items() if sage_name(s) == "memory"]
+    gateway = services["zenoh-gateway"]
+    assert [p["target"] for p in gateway["ports"]] == [7448]
+    (secrets,) = gateway["volumes"]
+    assert Path(secrets["source"]) == REPO / "deploy/remote-memory/secrets/robot" and secrets["read_only"]
+    assert "/etc/sage/tls/zenoh-gateway.json5" in gateway["command"]
+
+
+def test_memory_host_joins_through_its_zenoh_file(compose_bin: str) -> None:
+    for profile in ("cpu", "gpu"):
+        (svc,) = sage_services(model(compose_bin, [MEMORY_HOST], profile)).values()
+        env = svc["environment"]
+        assert env["SAGE_MEMORY__ZENOH__CONFIG_FILE"] == "/etc/sage/tls/zenoh-memory.json5"
+        assert env["SAGE_MEMORY__ZENOH__SHARED_MEMORY"] == "false"
+        (secrets,) = [v for v in svc["volumes"] if v["target"] == "/etc/sage/tls"]
+        assert Path(secrets["source"]) == REPO / "deploy/remote-memory/secrets/memory-host"
+        assert Path(svc["build"]["context"]) == REPO
+
+
+# -- Dockerfile ------------------------------------------------------------------------------------------
+
+
+def dockerignore_includes(path: str, patterns: list[str]) -> bool:
+    """Whether Docker's context keeps ``path``: the last pattern matching it or a parent folder wins."""
+
+    def regex(pattern: str) -> re.Pattern[str]:
+        parts = re.split(r"(\*\*|\*|\?)", pattern.strip("/"))
+        table = {"**": ".*", "*": "[^/]*", "?": "[^/]"}
+        return re.compile("".join(table.get(p, re.escape(p)) for p in parts) + r"(/.*)?")
+
+    included = True
+    for line in patterns:
+        negated = line.startswith("!")
+        if regex(line.removeprefix("!")).fullmatch(path):
+            included = negated
+    return included
+
+
+def test_dockerfile_copies_only_files_its_context_keeps() -> None:
+    dockerfile = (REPO / "deploy/Dockerfile").read_text()
+    ignore = [
+        line.strip()
+        for line in (REPO / "deploy/Dockerfile.dockerignore").read_text().splitlines()
+        if line.strip() and not line.startswith("#")
+    ]
+    copies = re.findall(r"^COPY\s+(?:--\S+\s+)*(.+)$", dockerfile, flags=re.MULTILINE)
+    sources = [src for line in copies for src in line.split()[:-1]]
+    assert "deploy/healthcheck.py" in sources
+    for source in sources:
+        assert (REPO / source).exists(), f"COPY {source}: no such file"
+        assert dockerignore_includes(source, ignore), f"COPY {source}: excluded by Dockerfile.dockerignore"
+    for kept_out in (".venv/bin/python", "runs/x", "deploy/remote-memory/secrets/robot/gateway.key"):
+        assert not dockerignore_includes(kept_out, ignore), kept_out
+    assert "COPY --chmod=755 deploy/healthcheck.py /usr/local/bin/sage-healthcheck" in dockerfile
+    assert re.search(r"^FROM deps-\$\{VARIANT\}", dockerfile, flags=re.MULTILINE)

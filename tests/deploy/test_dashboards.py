@@ -1,0 +1,115 @@
+"""deploy/grafana/provisioning/: the datasource, the dashboard provider and the dashboards, offline.
+
+Whether every metric the dashboards name is really exported is checked against a running stack in
+test_stack.py; here the files are checked for shape, for the panels the deployment promises, and every
+query is parsed by Prometheus's own PromQL parser (promtool check rules).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+from deploy_support import GRAFANA, dashboard_files, dashboard_queries, promql_metric_names, require_tool
+
+REPO = Path(__file__).resolve().parents[2]
+DATASOURCE = yaml.safe_load((GRAFANA / "datasources" / "prometheus.yml").read_text())["datasources"][0]
+
+
+def panels() -> list[dict]:
+    return [
+        p for path in dashboard_files() for p in json.loads(path.read_text())["panels"] if p["type"] != "row"
+    ]
+
+
+def test_datasource_is_the_stacks_prometheus() -> None:
+    compose = yaml.safe_load((REPO / "docker-compose.yml").read_text())
+    assert DATASOURCE["type"] == "prometheus"
+    assert DATASOURCE["url"] == "http://prometheus:9090" and "prometheus" in compose["services"]
+    grafana = compose["services"]["grafana"]
+    assert "./deploy/grafana/provisioning:/etc/grafana/provisioning:ro" in grafana["volumes"]
+    home = grafana["environment"]["GF_DASHBOARDS_DEFAULT_HOME_DASHBOARD_PATH"]
+    assert (GRAFANA / Path(home).relative_to("/etc/grafana/provisioning")).is_file()
+
+
+def test_provider_reads_the_dashboard_folder() -> None:
+    (provider,) = yaml.safe_load((GRAFANA / "dashboards" / "sage.yml").read_text())["providers"]
+    assert provider["type"] == "file"
+    assert provider["options"]["path"] == "/etc/grafana/provisioning/dashboards"
+    assert dashboard_files(), "no dashboard JSON next to the provider"
+
+
+def test_dashboards_are_well_formed() -> None:
+    for path in dashboard_files():
+        dashboard = json.loads(path.read_text())
+        assert dashboard["uid"] and dashboard["title"]
+        ids = [p["id"] for p in dashboard["panels"]]
+        assert len(ids) == len(set(ids)), f"{path.name}: panel ids repeat"
+        for panel in dashboard["panels"]:
+            grid = panel["gridPos"]
+            assert grid["x"] >= 0 and grid["x"] + grid["w"] <= 24, f"{panel['title']} is wider than the grid"
+            if panel["type"] == "row":
+                continue
+            assert panel["datasource"]["uid"] == DATASOURCE["uid"], panel["title"]
+            assert panel["targets"], f"{panel['title']} has no query"
+            for target in panel["targets"]:
+                assert target["datasource"]["uid"] == DATASOURCE["uid"], panel["title"]
+                assert target["expr"].strip() and target["refId"], panel["title"]
+        for variable in dashboard["templating"]["list"]:
+            assert variable["datasource"]["uid"] == DATASOURCE["uid"]
+
+
+def test_dashboards_have_the_promised_panels() -> None:
+    """Loop rate per instance, latency p50/p95, GPU memory, drops, rejections, memory budget, search."""
+    exprs = [expr for _, expr in dashboard_queries()]
+
+    def has(*fragments: str) -> bool:
+        return any(all(f in e for f in fragments) for e in exprs)
+
+    assert has("rate(sage_loop_iterations_total", "[1m]")
+    assert has("histogram_quantile(0.5", "sage_stage_latency_seconds_bucket")
+    assert has("histogram_quantile(0.95", "sage_stage_latency_seconds_bucket")
+    assert has("sage_gpu_memory_bytes", "service")
+    assert has("sage_frames_dropped_total")
+    assert has("sage_messages_rejected_total", "reason")
+    assert has("sage_memory_blocks_used") and has("sage_memory_block_budget")
+    assert has("sage_search_active") and has("sage_search_phase_info") and has("sage_search_outcomes_total")
+    legends = [
+        t["legendFormat"] for p in panels() for t in p["targets"] if "sage_loop_iterations" in t["expr"]
+    ]
+    assert all("{{instance}}" in legend and "{{service}}" in legend for legend in legends), "replicas apart"
+
+
+@pytest.mark.parametrize(
+    ("expr", "names"),
+    [
+        ('rate(sage_loop_iterations_total{service=~".*"}[1m])', {"sage_loop_iterations_total"}),
+        (
+            "histogram_quantile(0.95, sum by (service, stage, le) (rate(sage_stage_latency_seconds_bucket[1m])))",
+            {"sage_stage_latency_seconds_bucket"},
+        ),
+        ("max by (phase) (sage_search_phase_info) == 1", {"sage_search_phase_info"}),
+        ("a_total / on (instance) group_left (kind) b > bool 1e3", {"a_total", "b"}),
+        ('up{job="sage", instance=~"x:.*"} offset 5m', {"up"}),
+    ],
+)
+def test_metric_names_are_read_from_promql(expr: str, names: set[str]) -> None:
+    assert promql_metric_names(expr) == names
+
+
+def test_every_query_parses(tmp_path: Path) -> None:
+    """Each dashboard query as a recording rule: promtool parses it with Prometheus's own PromQL parser."""
+    promtool = require_tool("promtool")
+    rules = [
+        {"record": f"sage:dashboard:q{i}", "expr": expr} for i, (_, expr) in enumerate(dashboard_queries())
+    ]
+    rule_file = tmp_path / "dashboard-rules.yml"
+    rule_file.write_text(yaml.safe_dump({"groups": [{"name": "dashboard", "rules": rules}]}))
+    result = subprocess.run(
+        [promtool, "check", "rules", str(rule_file)], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert f"SUCCESS: {len(rules)} rules found" in result.stdout

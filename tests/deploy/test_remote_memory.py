@@ -1,0 +1,423 @@
+"""deploy/remote-memory/: the credentials script, the Zenoh configs, and a memory on another "machine".
+
+The fast tests run make-certs.sh into a temporary folder and check the TLS gateway's rules on loopback
+with the very files it wrote: the memory host gets in with the test CA and its password, and nobody
+else does. The slow test puts the memory in a network namespace of its own, joined to the robot's
+namespace by a veth pair only, and runs whole searches through the gateway, also with 20 ms of
+added latency each way.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import stat
+import subprocess
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+import zenoh
+from deploy_support import (
+    PYTHON,
+    REPO,
+    ROBOT_ADDRESS,
+    STACK_SERVICES,
+    Host,
+    Processes,
+    exported_names,
+    require_tool,
+    run,
+    wait_until,
+)
+from prometheus_client.parser import text_string_to_metric_families
+
+from sage.common.config import ZenohConfig
+from sage.common.transport import free_tcp_port, zenoh_config
+
+REMOTE = REPO / "deploy" / "remote-memory"
+MAKE_CERTS = REMOTE / "make-certs.sh"
+ZENOH_FILES = [REPO / "deploy" / "zenoh" / "router.json5", *sorted(REMOTE.glob("*.json5"))]
+
+
+@dataclass(frozen=True)
+class Credentials:
+    root: Path
+    gateway_port: int
+
+    @property
+    def gateway_config(self) -> Path:
+        return self.root / "robot" / "zenoh-gateway.json5"
+
+    @property
+    def memory_config(self) -> Path:
+        return self.root / "memory-host" / "zenoh-memory.json5"
+
+
+def make_certs(
+    out: Path, port: int, *names: str, extra: tuple[str, ...] = ()
+) -> subprocess.CompletedProcess[str]:
+    require_tool("openssl")
+    return subprocess.run(
+        ["bash", str(MAKE_CERTS), "-o", str(out), "-H", "-p", str(port), *extra, *names],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+
+
+@pytest.fixture(scope="module")
+def loopback_credentials(tmp_path_factory: pytest.TempPathFactory) -> Credentials:
+    """Credentials for a gateway reached as tls/127.0.0.1:PORT (the certificate names that address only)."""
+    port = free_tcp_port()
+    root = tmp_path_factory.mktemp("secrets")
+    result = make_certs(root, port, "127.0.0.1")
+    assert result.returncode == 0, result.stderr
+    return Credentials(root, port)
+
+
+# -- make-certs.sh -------------------------------------------------------------------------------------
+
+
+def test_make_certs_writes_a_ca_a_gateway_certificate_and_secrets(tmp_path: Path) -> None:
+    result = make_certs(tmp_path, 7448, "robot.example", "198.18.0.1")
+    assert result.returncode == 0, result.stderr
+    files = {p.relative_to(tmp_path).as_posix(): p for p in tmp_path.rglob("*") if p.is_file()}
+    assert set(files) == {
+        "ca/ca.pem",
+        "ca/ca.key",
+        "robot/gateway.pem",
+        "robot/gateway.key",
+        "robot/users.txt",
+        "robot/zenoh-gateway.json5",
+        "memory-host/ca.pem",
+        "memory-host/zenoh-memory.json5",
+    }
+    for secret in ("ca/ca.key", "robot/gateway.key", "robot/users.txt", "memory-host/zenoh-memory.json5"):
+        assert stat.S_IMODE(files[secret].stat().st_mode) == 0o600, secret
+    verify = run(["openssl", "verify", "-CAfile", str(files["ca/ca.pem"]), str(files["robot/gateway.pem"])])
+    assert verify.stdout.strip().endswith(": OK")
+    san = run(["openssl", "x509", "-in", str(files["robot/gateway.pem"]), "-noout", "-ext", "subjectAltName"])
+    assert "DNS:robot.example" in san.stdout and "IP Address:198.18.0.1" in san.stdout
+    user, _, password = files["robot/users.txt"].read_text().strip().partition(":")
+    memory = files["memory-host/zenoh-memory.json5"].read_text()
+    assert f'user: "{user}", password: "{password}"' in memory and len(password) == 48
+    assert '"tls/robot.example:7448"' in memory
+    for rendered in ("memory-host/zenoh-memory.json5", "robot/zenoh-gateway.json5"):
+        assert not re.findall(r"@[A-Z_]+@", files[rendered].read_text()), (
+            f"{rendered}: a field was not filled in"
+        )
+    again = make_certs(tmp_path, 7448, "robot.example")
+    assert again.returncode == 1 and "-f replaces them" in again.stderr, (
+        "credentials are never overwritten silently"
+    )
+
+
+def test_make_certs_writes_container_paths_by_default(tmp_path: Path) -> None:
+    """Without -H the configs name the mount point of the compose files, /etc/sage/tls."""
+    result = subprocess.run(
+        ["bash", str(MAKE_CERTS), "-o", str(tmp_path), "gateway.example"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    assert '"/etc/sage/tls/gateway.pem"' in (tmp_path / "robot" / "zenoh-gateway.json5").read_text()
+    assert '"/etc/sage/tls/ca.pem"' in (tmp_path / "memory-host" / "zenoh-memory.json5").read_text()
+
+
+def test_secrets_folder_is_never_committed() -> None:
+    assert (REMOTE / "secrets" / ".gitignore").read_text().splitlines()[-2:] == ["*", "!.gitignore"]
+
+
+# -- Zenoh configs ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("path", ZENOH_FILES, ids=lambda p: p.name)
+def test_zenoh_files_are_zenoh_configs(path: Path) -> None:
+    """Zenoh 1.x rejects unknown keys, so loading a file checks every key against this version."""
+    zenoh.Config.from_file(str(path))
+
+
+def test_rendered_configs_load_and_keep_links_off_shared_memory(loopback_credentials: Credentials) -> None:
+    for path in (loopback_credentials.gateway_config, loopback_credentials.memory_config):
+        config = zenoh.Config.from_file(str(path))
+        assert json.loads(config.get_json("transport/shared_memory/enabled")) is False
+        assert json.loads(config.get_json("scouting/multicast/enabled")) is False
+    gateway = zenoh.Config.from_file(str(loopback_credentials.gateway_config))
+    assert json.loads(gateway.get_json("transport/auth/usrpwd/dictionary_file")).endswith("robot/users.txt")
+
+
+# -- the gateway's rules, on loopback ------------------------------------------------------------------
+
+
+@dataclass
+class Gateway:
+    internal: str
+    sessions: list[zenoh.Session]
+
+
+@pytest.fixture
+def gateway(loopback_credentials: Credentials) -> Iterator[Gateway]:
+    """The stack's router (no credentials) and the TLS gateway in front of it, as Zenoh sessions."""
+    internal = f"tcp/127.0.0.1:{free_tcp_port()}"
+    sessions = [zenoh.open(zenoh_config(ZenohConfig(mode="router", listen=[internal])))]
+    gateway_cfg = ZenohConfig(
+        mode="router",
+        config_file=str(loopback_credentials.gateway_config),
+        listen=[f"tls/127.0.0.1:{loopback_credentials.gateway_port}"],
+        connect=[internal],
+        shared_memory=False,
+    )
+    sessions.append(zenoh.open(zenoh_config(gateway_cfg)))
+    yield Gateway(internal, sessions)
+    for session in reversed(sessions):
+        session.close()
+
+
+def memory_host_config(credentials: Credentials, tmp_path: Path, **replace: str) -> zenoh.Config:
+    """The memory host's config as `sage run memory` builds it, with text of the file replaced."""
+    text = credentials.memory_config.read_text()
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "memory.json5"
+    path.write_text(text)
+    config = zenoh_config(ZenohConfig(mode="client", config_file=str(path), shared_memory=False))
+    config.insert_json5("connect/timeout_ms", "0")  # a refused link fails at once instead of retrying
+    return config
+
+
+def test_memory_host_reaches_the_stack_through_the_gateway(
+    gateway: Gateway, loopback_credentials: Credentials, tmp_path: Path
+) -> None:
+    robot = zenoh.open(zenoh_config(ZenohConfig(mode="client", connect=[gateway.internal])))
+    gateway.sessions.append(robot)
+    remote = zenoh.open(memory_host_config(loopback_credentials, tmp_path))
+    gateway.sessions.append(remote)
+    remote.declare_queryable("sage/robot0/memory/stats", lambda q: q.reply(q.key_expr, b"remote"))
+    replies = wait_until(
+        lambda: [r.ok.payload.to_bytes() for r in robot.get("sage/robot0/memory/stats", timeout=2.0) if r.ok],
+        20,
+        "the stack to reach the remote queryable",
+    )
+    assert replies == [b"remote"]
+
+
+def refusal(credentials: Credentials, case: str) -> tuple[str, str]:
+    """What to change in the memory host's file so that the gateway must refuse it."""
+    if case == "password":
+        password = re.search(r'password: "([0-9a-f]+)"', credentials.memory_config.read_text())
+        assert password
+        return password.group(1), "0" * 48
+    if case == "untrusted":  # no root CA of ours: the gateway's certificate is checked against none
+        return "root_ca_certificate", "listen_certificate"
+    return "tls/127.0.0.1:", "tls/localhost:"  # a host name the certificate does not carry
+
+
+@pytest.mark.parametrize("case", ["password", "untrusted", "wrong-name"])
+def test_gateway_refuses_everyone_else(
+    gateway: Gateway, loopback_credentials: Credentials, tmp_path: Path, case: str
+) -> None:
+    old, new = refusal(loopback_credentials, case)
+    config = memory_host_config(loopback_credentials, tmp_path, **{old: new})
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(config).close()
+
+
+# -- two machines ------------------------------------------------------------------------------------
+
+GATEWAY_PORT = 7448
+RELAY_PORT = 7449
+DELAY_MS = 20
+SEARCH_PROMPT = "bed"
+SEARCH_TIME_LIMIT_S = 240.0
+
+
+def netem_works(host: Host) -> bool:
+    """Whether this kernel has sch_netem (many container and VM kernels are built without it)."""
+    added = run(
+        ["ip", "netns", "exec", host.netns, "tc", "qdisc", "add", "dev", host.device, "root", "netem"],
+        check=False,
+    )
+    if added.returncode != 0:
+        return False
+    run(["ip", "netns", "exec", host.netns, "tc", "qdisc", "del", "dev", host.device, "root"])
+    return True
+
+
+def robot_cli(
+    robot: Host, router: str, *args: str, timeout_s: float = 60.0
+) -> subprocess.CompletedProcess[str]:
+    return robot.exec([PYTHON, "-m", "sage", *args, "--connect", router], timeout_s=timeout_s, check=False)
+
+
+def probe(robot: Host, router: str, *args: str) -> dict:
+    result = robot.exec([PYTHON, str(REPO / "tests/deploy/memory_probe.py"), "--connect", router, *args])
+    return dict(json.loads(result.stdout))
+
+
+def memory_frames_received(memory_host: Host, metrics_port: int) -> tuple[float, dict[str, float]]:
+    """RGB-D frames the remote memory accepted so far, and its sage_memory_* samples."""
+    script = "import sys, urllib.request; sys.stdout.write(urllib.request.urlopen(sys.argv[1], timeout=5).read().decode())"
+    text = memory_host.exec([PYTHON, "-c", script, f"http://127.0.0.1:{metrics_port}/metrics"]).stdout
+    frames = 0.0
+    memory: dict[str, float] = {}
+    for family in text_string_to_metric_families(text):
+        for sample in family.samples:
+            if sample.name == "sage_messages_received_total" and sample.labels["key"].endswith(
+                "/sensors/rgbd"
+            ):
+                frames += sample.value
+            if sample.name.startswith("sage_memory_"):
+                memory[sample.name] = memory.get(sample.name, 0.0) + sample.value
+    assert exported_names(text), "the memory's metrics page is empty"
+    return frames, memory
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+def test_memory_on_another_host_over_tls(
+    two_hosts: tuple[Host, Host], processes: Processes, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The memory alone in its namespace, the rest in the robot's; only Zenoh over TLS (+ password) between.
+
+    Two searches for the same object: the first explores, the second (with 20 ms added each way) can
+    use what the remote memory kept. Both must succeed. The bytes the memory host receives per frame are
+    measured on its interface and reported.
+    """
+    robot, memory_host = two_hosts
+    secrets = tmp_path / "secrets"
+    made = make_certs(secrets, GATEWAY_PORT, ROBOT_ADDRESS)
+    assert made.returncode == 0, made.stderr
+    credentials = Credentials(secrets, GATEWAY_PORT)
+    use_netem = netem_works(robot)
+    router = "tcp/127.0.0.1:7447"  # the robot's own loopback: the memory host cannot reach it
+    env = dict(os.environ)
+    for name in ("router", *STACK_SERVICES):
+        env[f"SAGE_{name.upper()}__METRICS_HOST"] = "127.0.0.1"
+    robot_services = [s for s in STACK_SERVICES if s != "memory"]
+    processes.start(
+        "robot-stack",
+        [
+            PYTHON,
+            "-m",
+            "sage",
+            "up",
+            *robot_services,
+            "--router",
+            router,
+            "--log-dir",
+            str(tmp_path / "robot-logs"),
+        ],
+        env,
+        stop_signal=signal.SIGINT,
+        netns=robot.netns,
+    )
+    gateway_env = dict(
+        os.environ,
+        SAGE_ROUTER__INSTANCE="gateway",
+        SAGE_ROUTER__METRICS_HOST="127.0.0.1",
+        SAGE_ROUTER__ZENOH__CONFIG_FILE=str(credentials.gateway_config),
+        SAGE_ROUTER__ZENOH__LISTEN=json.dumps([f"tls/{ROBOT_ADDRESS}:{GATEWAY_PORT}"]),
+        SAGE_ROUTER__ZENOH__CONNECT=json.dumps([router]),
+        SAGE_ROUTER__ZENOH__SHARED_MEMORY="false",
+    )
+    processes.start("gateway", [PYTHON, "-m", "sage", "run", "router"], gateway_env, netns=robot.netns)
+    memory_env = dict(
+        os.environ,
+        SAGE_MEMORY__ZENOH__CONFIG_FILE=str(credentials.memory_config),
+        SAGE_MEMORY__ZENOH__MODE="client",
+        SAGE_MEMORY__ZENOH__SHARED_MEMORY="false",
+        SAGE_MEMORY__METRICS_PORT="9100",
+        SAGE_MEMORY__METRICS_HOST="127.0.0.1",
+    )
+    relay = None
+    if not use_netem:  # the memory's link goes through the delaying relay, at no delay until asked
+        relay = processes.start(
+            "delay-relay",
+            [
+                PYTHON,
+                str(REPO / "tests/deploy/delay_relay.py"),
+                f"{ROBOT_ADDRESS}:{RELAY_PORT}",
+                f"{ROBOT_ADDRESS}:{GATEWAY_PORT}",
+                "--delay-ms",
+                str(DELAY_MS),
+            ],
+            netns=robot.netns,
+        )
+        memory_env["SAGE_MEMORY__ZENOH__CONNECT"] = json.dumps([f"tls/{ROBOT_ADDRESS}:{RELAY_PORT}"])
+    processes.start("memory", [PYTHON, "-m", "sage", "run", "memory"], memory_env, netns=memory_host.netns)
+
+    def logs() -> str:
+        tails = [processes.logs()]
+        tails += [
+            f"  {p.stem}| " + "\n  ".join(p.read_text(errors="replace").splitlines()[-20:])
+            for p in sorted((tmp_path / "robot-logs").glob("*.log"))
+        ]
+        return "\n".join(tails)
+
+    def all_up() -> bool:
+        if processes.exited():
+            pytest.fail(f"a process exited:\n{logs()}")
+        pinged = robot_cli(robot, router, "ping", "--json", "--timeout-s", "3")
+        live = {e["service"] for e in json.loads(pinged.stdout or "[]") if e["health"]}
+        return set(STACK_SERVICES) <= live
+
+    wait_until(all_up, 300, "all five services, the memory through the gateway", logs)
+    plain = memory_host.exec(
+        [PYTHON, "-c", f"import socket; socket.create_connection(('{ROBOT_ADDRESS}', 7447), timeout=3)"],
+        check=False,
+    )
+    assert plain.returncode != 0, "the memory host must reach the robot only through the TLS gateway"
+
+    frames_before, _ = memory_frames_received(memory_host, 9100)
+    rx_before = memory_host.rx_bytes()
+    first = robot_cli(
+        robot, router, "search", SEARCH_PROMPT, "--time-limit-s", str(SEARCH_TIME_LIMIT_S), timeout_s=900
+    )
+    assert first.returncode == 0, f"first search: {first.stdout}{first.stderr}\n{logs()}"
+    rx_after = memory_host.rx_bytes()
+    frames_after, memory_metrics = memory_frames_received(memory_host, 9100)
+    stats = probe(robot, router, "stats")
+    assert stats["keyframes_integrated"] > 0 and stats["regions"] > 0, stats
+    remembered = probe(robot, router, "query", SEARCH_PROMPT)
+    assert remembered["nodes"], "the remote memory remembers nothing of the search"
+    rtt_plain = probe(robot, router, "rtt")["median_s"]
+
+    if use_netem:
+        for host in (robot, memory_host):
+            host.exec(["tc", "qdisc", "add", "dev", host.device, "root", "netem", "delay", f"{DELAY_MS}ms"])
+    else:
+        assert relay is not None
+        relay.popen.send_signal(signal.SIGUSR1)
+    rtt_delayed = wait_until(
+        lambda: (r := probe(robot, router, "rtt")["median_s"]) >= 2 * DELAY_MS / 1000 and r,
+        30,
+        f"{DELAY_MS} ms each way to show in the round trip",
+    )
+    second = robot_cli(
+        robot, router, "search", SEARCH_PROMPT, "--time-limit-s", str(SEARCH_TIME_LIMIT_S), timeout_s=900
+    )
+    assert second.returncode == 0, (
+        f"search with {DELAY_MS} ms added: {second.stdout}{second.stderr}\n{logs()}"
+    )
+
+    frames = frames_after - frames_before
+    assert frames > 0, "no frame reached the remote memory"
+    report = {
+        "delay": f"{DELAY_MS} ms each way by "
+        + ("netem" if use_netem else "tests/deploy/delay_relay.py (no sch_netem)"),
+        "wire_bytes_per_frame": round((rx_after - rx_before) / frames),
+        "frames": int(frames),
+        "memory_rtt_ms": {"plain": round(rtt_plain * 1000, 1), "delayed": round(rtt_delayed * 1000, 1)},
+        "searches": [first.stdout.strip().splitlines()[-1], second.stdout.strip().splitlines()[-1]],
+        "memory": {k: v for k, v in memory_metrics.items() if "frame_bytes" in k},
+    }
+    (tmp_path / "remote-memory-report.json").write_text(json.dumps(report, indent=2))
+    with capsys.disabled():
+        print(f"\nremote memory over TLS: {json.dumps(report)}")
