@@ -39,3 +39,30 @@ def test_missing_and_broken_files(tmp_path: Path) -> None:
     bad.write_text("a: [1, 2\n")
     with pytest.raises(ConfigError, match="not valid YAML"):
         load_config(ServiceSettings, "sim", bad)
+
+
+def test_zenoh_file_is_overridden_only_where_fields_are_set(tmp_path: Path) -> None:
+    from sage.common.config import ZenohConfig
+    from sage.common.transport import zenoh_config
+
+    file = tmp_path / "z.json5"
+    file.write_text('{ mode: "client", transport: { shared_memory: { enabled: false } } }')
+    conf = zenoh_config(ZenohConfig(config_file=str(file)))
+    assert conf.get_json("mode") == '"client"'
+    assert conf.get_json("transport/shared_memory/enabled") == "false"
+    conf = zenoh_config(ZenohConfig(config_file=str(file), mode="peer"))
+    assert conf.get_json("mode") == '"peer"'
+
+
+def test_zenoh_password_comes_from_a_file(tmp_path: Path) -> None:
+    from sage.common.config import ZenohConfig
+    from sage.common.errors import SageError
+    from sage.common.transport import zenoh_config
+
+    with pytest.raises(SageError, match="password_file"):
+        zenoh_config(ZenohConfig(user="memory"))
+    secret = tmp_path / "password"
+    secret.write_text("s3cret\n")
+    conf = zenoh_config(ZenohConfig(user="memory", password_file=str(secret)))
+    assert conf.get_json("transport/auth/usrpwd/user") == '"memory"'
+    assert conf.get_json("transport/auth/usrpwd/password") == '"s3cret"'

@@ -270,7 +270,7 @@ def memory_frames_received(memory_host: Host, metrics_port: int) -> tuple[float,
     for family in text_string_to_metric_families(text):
         for sample in family.samples:
             if sample.name == "sage_messages_received_total" and sample.labels["key"].endswith(
-                "/sensors/rgbd"
+                ("/sensors/rgbd", "/sensors/rgbd_compressed")
             ):
                 frames += sample.value
             if sample.name.startswith("sage_memory_"):
@@ -300,6 +300,7 @@ def test_memory_on_another_host_over_tls(
     env = dict(os.environ)
     for name in ("router", *STACK_SERVICES):
         env[f"SAGE_{name.upper()}__METRICS_HOST"] = "127.0.0.1"
+    env["SAGE_SIM__COMPRESSED_RATE_HZ"] = "2"  # what docker-compose.robot.yml sets for a remote memory
     robot_services = [s for s in STACK_SERVICES if s != "memory"]
     processes.start(
         "robot-stack",
@@ -332,6 +333,7 @@ def test_memory_on_another_host_over_tls(
         os.environ,
         SAGE_MEMORY__ZENOH__CONFIG_FILE=str(credentials.memory_config),
         SAGE_MEMORY__ZENOH__MODE="client",
+        SAGE_MEMORY__INPUT="compressed",
         SAGE_MEMORY__ZENOH__SHARED_MEMORY="false",
         SAGE_MEMORY__METRICS_PORT="9100",
         SAGE_MEMORY__METRICS_HOST="127.0.0.1",
