@@ -35,6 +35,7 @@ COMMAND_MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
         ("sage.services.sim.cli", "sage.services.sim.importers.cli"),
     ),
     "perception": ("perception sensor models: calibration report", ("sage.calibrate",)),
+    "eval": ("evaluation: episodes, baselines, the thesis experiments, reports", ("sage.evaluation.cli",)),
 }
 
 
@@ -126,6 +127,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         num_queries=args.queries,
         time_limit_s=args.time_limit_s,
         seed=args.seed,
+        time_scale=args.time_scale,
     )
     return 0
 
@@ -311,6 +313,12 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     p.add_argument("--queries", type=int, default=3, help="how many targets to pick")
     p.add_argument("--time-limit-s", type=float, default=150.0, help="time limit per query (sim seconds)")
     p.add_argument("--seed", type=int, default=0, help="seed of the start pose and sensor noise")
+    p.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        help="sim seconds per wall second; every service's rate scales with it (needs the CPU)",
+    )
     p.add_argument("--out", help="output folder (default runs/demo-TIME)")
     p.set_defaults(func=cmd_demo)
 
@@ -359,7 +367,10 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
         cp = sub.add_parser(command, help=help_text)
         actions = cp.add_subparsers(dest=f"{command}_command", required=True, metavar="ACTION")
         for module_path in module_paths:
-            importlib.import_module(module_path).add_commands(actions)
+            module = importlib.import_module(module_path)
+            module.add_commands(actions)
+            if hasattr(module, "make_run_default"):  # `sage eval --config smoke` means `sage eval run ...`
+                module.make_run_default(cp, actions)
     return parser
 
 

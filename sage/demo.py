@@ -24,6 +24,10 @@ from sage.common.transport import Transport, free_tcp_port, open_session
 from sage.evaluation.judge import QueryJudgement, judge
 from sage.launcher import start_stack
 from sage.search_client import SearchClient, progress_line
+from sage.services.coordinator.adapter import CoordinatorServiceConfig
+from sage.services.detector.config import DetectorConfig
+from sage.services.memory.adapter import MemoryServiceConfig
+from sage.services.scorer.config import ScorerConfig
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore
 from sage.services.sim.generator import generate_scene
@@ -66,6 +70,23 @@ class DemoReport:
         }
 
 
+def time_scale_env(time_scale: float) -> dict[str, str]:
+    """Run sim time ``time_scale`` times faster than the wall clock, with every loop rate scaled alike.
+
+    The sim's own rates are in sim time; the other services' rates are wall rates, so they are
+    multiplied to keep the same work per sim second (the coordinator's clock is sim time already).
+    """
+    defaults = {
+        "SAGE_SCORER__RATE_HZ": ScorerConfig().rate_hz,
+        "SAGE_DETECTOR__RATE_HZ": DetectorConfig().rate_hz,
+        "SAGE_MEMORY__INTEGRATE_RATE_HZ": MemoryServiceConfig().integrate_rate_hz,
+        "SAGE_COORDINATOR__TICK_RATE_HZ": CoordinatorServiceConfig().tick_rate_hz,
+    }
+    env = {name: str(rate * time_scale) for name, rate in defaults.items()}
+    env["SAGE_SIM__TIME_SCALE"] = str(time_scale)
+    return env
+
+
 def pick_targets(scene: Scene, count: int) -> list[str]:
     """The first ``count`` preferred categories present in the scene, then others alphabetically."""
     present = scene.categories()
@@ -98,6 +119,7 @@ def run_demo(
     num_queries: int = 3,
     time_limit_s: float = 150.0,
     seed: int = 0,
+    time_scale: float = 1.0,
     print_fn: Any = print,
 ) -> DemoReport:
     """Run the demo; writes ``report.json``, ``trajectory.png`` and the services' logs into ``out_dir``."""
@@ -120,7 +142,7 @@ def run_demo(
         f"{len(scene.objects)} objects; searching for {', '.join(queries)}"
     )
     router = f"tcp/127.0.0.1:{free_tcp_port()}"
-    env = {"SAGE_SIM__SCENE_DIR": str(scene_dir), "SAGE_SIM__SEED": str(seed)}
+    env = {"SAGE_SIM__SCENE_DIR": str(scene_dir), "SAGE_SIM__SEED": str(seed), **time_scale_env(time_scale)}
     group = start_stack(SERVICES, router, log_dir=out_dir / "logs", extra_env=env)
     session = open_session(ZenohConfig(mode="client", connect=[router]))
     report = DemoReport(scene=scene.name)

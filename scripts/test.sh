@@ -8,3 +8,8 @@ export HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1 MPLBACKEND=Agg YOLO_CONFIG_DIR="$
 echo "== ruff"; .venv/bin/ruff check . && .venv/bin/ruff format --check .
 echo "== mypy"; .venv/bin/mypy
 echo "== pytest"; .venv/bin/python -m pytest "$@"
+echo "== eval smoke (harness end to end; throughput in episodes per hour)"
+smoke_dir="$(mktemp -d)"
+.venv/bin/sage eval --config smoke --no-progress --json --out "$smoke_dir/smoke" > "$smoke_dir/smoke.json"
+.venv/bin/python -c 'import json, sys; s = json.load(open(sys.argv[1]))["session"]; print(f"smoke: {s[\"episodes_run\"]} episodes, {s[\"queries_written\"]} queries in {s[\"wall_s\"]:.0f} s; {s[\"five_query_episodes_per_hour\"]:.1f} five-query episodes per hour")' "$smoke_dir/smoke.json"
+rm -rf "$smoke_dir"

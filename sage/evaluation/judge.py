@@ -4,7 +4,8 @@ Two success definitions are reported. **Standard**: the robot declared the targe
 ``success_distance_m`` (1.0 m) of an instance of the target category, and that instance is visible in
 the final frame. **Thesis**: an instance of the target category is visible in the final frame. SPL
 (thesis eq. 41) divides the shortest geodesic path from the query's start to the nearest point from
-which success is possible by the larger of it and the executed path, times success.
+which success is possible (within the success distance with a target in view: :mod:`success_region`)
+by the larger of it and the executed path, times success.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ import numpy as np
 
 from sage.runner import QueryRun
 from sage.services.sim.core import SimCore
+
+from .success_region import success_region
 
 FailureMode = Literal[
     "stopped_at_wrong_object", "did_not_see_goal", "ignored_target", "navigation_failure", "timeout"
@@ -42,6 +45,9 @@ class QueryJudgement:
     distance_to_target_m: float
     target_seen: bool
     failure_mode: FailureMode | None
+    shortest_path_in_view: bool = True
+    """False when no cell near the targets had one in view: the shortest path then ends where only
+    the distance criterion holds."""
 
     def to_json(self) -> dict[str, Any]:
         out = asdict(self)
@@ -108,7 +114,8 @@ def judge(
     declared = outcome == "found"
     success = declared and any(distances[i] <= gt.config.success_distance_m for i in visible_now)
     success_thesis = bool(visible_now)
-    shortest = gt.geodesic_distance(start_pose[:2], gt.success_mask(ids))
+    region = success_region(sim, category)
+    shortest = gt.geodesic_distance(start_pose[:2], region.mask)
     seen = any((max_visible_px or {}).get(i, 0) >= min_visible_px for i in ids)
     return QueryJudgement(
         prompt=prompt,
@@ -125,6 +132,7 @@ def judge(
         distance_to_target_m=min(distances.values()),
         target_seen=seen,
         failure_mode=None if success else failure_mode(outcome, reason, declared, seen),
+        shortest_path_in_view=region.in_view,
     )
 
 

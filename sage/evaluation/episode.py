@@ -1,0 +1,188 @@
+"""One episode in one process: build the arm's stack, run its queries in order, judge each one.
+
+This is what a worker process executes. Its input is an :class:`EpisodeTask` as JSON text and its
+output is one JSON-able record per query, handed to ``emit`` as soon as the query is judged, so the
+parent can write it to disk before the next query starts (an interrupted run loses at most the query
+in progress).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from sage.runner import RatesConfig, SyncRunner
+from sage.services.sim.core import SimCore
+from sage.services.sim.generator import generate_scene
+from sage.services.sim.scene import Scene
+from sage.stack import StackConfig, build_cores
+
+from .config import ArmConfig
+from .episodes import EpisodeSpec
+from .judge import QueryJudgement, judge, judge_run
+from .oracle import PolicyRun, run_oracle_query
+from .probes import DetectionProbe, StageClock, install_probes, track_json
+
+TIMING_FIELDS = ("wall_s", "cpu_s", "stages")
+"""Record fields measured on the wall or CPU clock: they differ between runs; everything else repeats."""
+
+TRAJECTORY_SPACING_M = 0.1
+"""Trajectories are stored as points at least this far apart (plus the last pose)."""
+
+Emit = Callable[[dict[str, Any]], None]
+
+
+@dataclass(frozen=True)
+class EpisodeTask:
+    """Everything a worker needs for one episode; travels between processes as JSON text."""
+
+    spec: EpisodeSpec
+    arm: ArmConfig
+    stack: StackConfig
+    rates: RatesConfig
+    time_limit_s: float
+    skip: frozenset[int]
+    """Query indexes already recorded: they run again (memory carries over) but are not emitted."""
+
+    def to_json(self) -> str:
+        return json.dumps(
+            {
+                "spec": {
+                    "arm": self.spec.arm,
+                    "scene_seed": self.spec.scene_seed,
+                    "start_index": self.spec.start_index,
+                    "queries": list(self.spec.queries),
+                },
+                "arm": self.arm.model_dump(mode="json"),
+                "stack": self.stack.model_dump(mode="json"),
+                "rates": self.rates.model_dump(mode="json"),
+                "time_limit_s": self.time_limit_s,
+                "skip": sorted(self.skip),
+            }
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> EpisodeTask:
+        data = json.loads(text)
+        spec = data["spec"]
+        return cls(
+            spec=EpisodeSpec(
+                spec["arm"], int(spec["scene_seed"]), int(spec["start_index"]), tuple(spec["queries"])
+            ),
+            arm=ArmConfig.model_validate(data["arm"]),
+            stack=StackConfig.model_validate(data["stack"]),
+            rates=RatesConfig.model_validate(data["rates"]),
+            time_limit_s=float(data["time_limit_s"]),
+            skip=frozenset(int(q) for q in data["skip"]),
+        )
+
+
+def run_episode(task: EpisodeTask, emit: Emit) -> None:
+    """Run every query of the episode in order and emit a record for each one not in ``task.skip``."""
+    scene = generate_scene(task.spec.scene_seed)
+    if task.arm.policy == "oracle":
+        _run_oracle(task, SimCore(scene, task.stack.sim, task.spec.start_index), emit)
+    else:
+        _run_sage(task, scene, emit)
+
+
+def _run_oracle(task: EpisodeTask, sim: SimCore, emit: Emit) -> None:
+    for index, category in enumerate(task.spec.queries):
+        wall, cpu = time.perf_counter(), time.process_time()
+        run = run_oracle_query(sim, category, task.time_limit_s, task.rates.step_s)
+        verdict = judge_policy_run(sim, category, run)
+        if index not in task.skip:
+            extra = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu, "stages": {}}
+            emit(_record(task, index, verdict, run.start_pose, run.final_pose, run.trajectory, extra))
+
+
+def _run_sage(task: EpisodeTask, scene: Scene, emit: Emit) -> None:
+    cores = build_cores(task.stack, scene, seed=task.spec.start_index)
+    if task.arm.memory == "off":
+        cores.coordinator.set_source_alive("memory", False)
+    clock, detections = StageClock(), DetectionProbe(cores.coordinator)
+    install_probes(cores, clock, detections)
+    categories = {o.id: o.category for o in scene.objects}
+    runner = SyncRunner(cores, task.rates)
+    for index, category in enumerate(task.spec.queries):
+        clock.reset()
+        detections.start(cores.sim.time_s)
+        wall, cpu = time.perf_counter(), time.process_time()
+        run = runner.run_query(category, time_limit_s=task.time_limit_s)
+        verdict = judge_run(run, category, cores.sim)
+        if index in task.skip:
+            continue
+        stats = cores.memory.stats()
+        extra = {
+            "wall_s": time.perf_counter() - wall,
+            "cpu_s": time.process_time() - cpu,
+            "stages": clock.summary(),
+            "tracks": [track_json(t, categories, category) for t in detections.tracks()],
+            "detector_frames": run.detector_frames,
+            "keyframes": run.keyframes,
+            "memory": {
+                "blocks_used": stats.blocks_used,
+                "bytes_held": stats.bytes_held,
+                "regions": stats.regions,
+                "keyframes_integrated": stats.keyframes_integrated,
+            },
+        }
+        emit(_record(task, index, verdict, run.start_pose, run.final_pose, run.trajectory, extra))
+
+
+def judge_policy_run(sim: SimCore, category: str, run: PolicyRun) -> QueryJudgement:
+    """:func:`~sage.evaluation.judge.judge` for a query driven by a policy other than the runner."""
+    return judge(
+        sim,
+        category,
+        run.prompt,
+        run.outcome,
+        run.reason,
+        run.start_pose,
+        run.final_pose,
+        run.path_length_m,
+        run.sim_time_s,
+        run.max_visible_px,
+    )
+
+
+def _record(
+    task: EpisodeTask,
+    index: int,
+    verdict: QueryJudgement,
+    start_pose: tuple[float, float, float],
+    final_pose: tuple[float, float, float],
+    trajectory: list[tuple[float, float, float]],
+    extra: dict[str, Any],
+) -> dict[str, Any]:
+    spec = task.spec
+    return {
+        "arm": spec.arm,
+        "scene_seed": spec.scene_seed,
+        "start_index": spec.start_index,
+        "query_index": index,
+        "episode": spec.episode_id,
+        **verdict.to_json(),
+        "start_pose": [round(v, 4) for v in start_pose],
+        "final_pose": [round(v, 4) for v in final_pose],
+        "trajectory": thin_trajectory(trajectory, TRAJECTORY_SPACING_M),
+        **extra,
+    }
+
+
+def thin_trajectory(poses: list[tuple[float, float, float]], spacing_m: float) -> list[list[float]]:
+    """``[x, y]`` points at least ``spacing_m`` apart, first and last pose always kept."""
+    if not poses:
+        return []
+    out = [[round(poses[0][0], 3), round(poses[0][1], 3)]]
+    for x, y, _ in poses[1:]:
+        if math.hypot(x - out[-1][0], y - out[-1][1]) >= spacing_m:
+            out.append([round(x, 3), round(y, 3)])
+    last = [round(poses[-1][0], 3), round(poses[-1][1], 3)]
+    if out[-1] != last:
+        out.append(last)
+    return out
