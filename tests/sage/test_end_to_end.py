@@ -22,6 +22,7 @@ pytestmark = pytest.mark.slow
 SCENE_SEEDS = (1, 2, 3)
 
 
+@pytest.mark.timeout(900)
 @pytest.mark.parametrize("scene_seed", SCENE_SEEDS)
 def test_sync_runner_finds_two_of_three(scene_seed: int) -> None:
     scene = generate_scene(scene_seed)
@@ -46,6 +47,7 @@ def test_same_seed_same_numbers() -> None:
     assert results[0] == results[1]
 
 
+@pytest.mark.timeout(1200)
 def test_demo_over_zenoh_processes(tmp_path: Path) -> None:
     report = run_demo(tmp_path, scene_seed=1, num_queries=3, time_limit_s=150.0, print_fn=lambda *_: None)
     data = json.loads((tmp_path / "report.json").read_text())
