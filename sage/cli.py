@@ -316,8 +316,8 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     p.add_argument(
         "--time-scale",
         type=float,
-        default=1.0,
-        help="sim seconds per wall second; every service's rate scales with it (needs the CPU)",
+        default=2.0,
+        help="sim seconds per wall second (default 2: the demo takes about 4 minutes); every service's rate scales with it",
     )
     p.add_argument("--out", help="output folder (default runs/demo-TIME)")
     p.set_defaults(func=cmd_demo)
