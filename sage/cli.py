@@ -311,7 +311,7 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     p.add_argument("--scene", help="use this scene directory instead of generating one")
     p.add_argument("--targets", nargs="*", help="categories to search for (default: picked from the scene)")
     p.add_argument("--queries", type=int, default=3, help="how many targets to pick")
-    p.add_argument("--time-limit-s", type=float, default=150.0, help="time limit per query (sim seconds)")
+    p.add_argument("--time-limit-s", type=float, default=300.0, help="time limit per query (sim seconds)")
     p.add_argument("--seed", type=int, default=0, help="seed of the start pose and sensor noise")
     p.add_argument(
         "--time-scale",

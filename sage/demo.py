@@ -117,7 +117,7 @@ def run_demo(
     scene_dir: Path | None = None,
     targets: Sequence[str] | None = None,
     num_queries: int = 3,
-    time_limit_s: float = 150.0,
+    time_limit_s: float = 300.0,
     seed: int = 0,
     time_scale: float = 1.0,
     print_fn: Any = print,
@@ -155,6 +155,7 @@ def run_demo(
         ground_truth = SimCore(scene, SimConfig(), seed, meshes or None)
         for prompt in queries:
             line = _LiveLine(print_fn)
+            started = time.monotonic()
             result = client.run(
                 SearchRequest(prompt=prompt, time_limit_s=time_limit_s),
                 on_status=line.update,
@@ -175,7 +176,11 @@ def run_demo(
                 result.path_length_m,
                 result.elapsed_s,
             )
-            print_fn(_verdict_line(verdict))
+            wall_s = time.monotonic() - started
+            print_fn(
+                f"{_verdict_line(verdict)}; {wall_s:.0f} s wall, {result.elapsed_s / max(wall_s, 1e-9):.1f}x real "
+                "time (the sim clock waits for perception that falls behind)"
+            )
             _save_views(
                 transport, out_dir / "views" / f"{len(report.queries) + 1}-{prompt.replace(' ', '_')}"
             )

@@ -28,6 +28,7 @@ from sage.services.coordinator.commands import (
     SpinCommand,
 )
 from sage.services.coordinator.core import TaskStatus
+from sage.services.sim.clock import SimTimer
 from sage.services.sim.core import RGBDObservation
 from sage.stack import Cores
 
@@ -46,20 +47,6 @@ class RatesConfig(StrictModel):
     memory_hz: float = Field(default=2.0, gt=0.0, description="frames offered to the memory's keyframe gate")
     map_hz: float = Field(default=2.0, gt=0.0)
     coordinator_hz: float = Field(default=5.0, gt=0.0)
-
-
-class _Clock:
-    """Fires every ``1 / rate_hz`` of sim time (first at t = 0)."""
-
-    def __init__(self, rate_hz: float) -> None:
-        self.period_s = 1.0 / rate_hz
-        self.next_s = 0.0
-
-    def due(self, now_s: float) -> bool:
-        if now_s + 1e-9 < self.next_s:
-            return False
-        self.next_s += self.period_s * max(1, math.floor((now_s - self.next_s) / self.period_s) + 1)
-        return True
 
 
 @dataclass
@@ -107,7 +94,7 @@ class SyncRunner:
         start_path = c.sim.path_length_m
         start_pose = c.sim.base_pose()
         clocks = {
-            n: _Clock(getattr(r, n))
+            n: SimTimer(getattr(r, n))
             for n in ("camera_hz", "scorer_hz", "detector_hz", "memory_hz", "map_hz", "coordinator_hz")
         }
         for clock in clocks.values():

@@ -1,12 +1,11 @@
 """The ground-truth oracle: the upper bound of every table (DESIGN.md section 7, "baselines").
 
 It uses no perception. For each query it picks, on the true navigable grid, the cell of the success
-region (:mod:`success_region`: near a target, with a target in view) geodesically nearest to the robot,
-sends the simulator's own ``navigate_to_pose`` there, and declares the target found when
-the base arrives. The navigation stack plans on the
-robot's SLAM map as for every other policy, so the executed path can be longer than the geodesic one
-where unknown space hides walls; SPL is near 1, not exactly 1.
-"""
+region (:mod:`.success_region`: near a target, with that target in view) geodesically nearest to the
+robot, sends the simulator's own ``navigate_to_pose`` there, and declares the target found when the
+base arrives. The navigation stack plans on the robot's SLAM map as for every other policy, so the
+executed path can be longer than the geodesic one where unknown space hides walls; SPL is near 1, not
+exactly 1."""
 
 from __future__ import annotations
 

@@ -434,8 +434,10 @@ def _plot_confusion(arms: Mapping[str, Sequence[Record]], path: Path, tau: float
         grid = np.array([[c["TP"], c["FP"]], [c["FN"], c["TN"]]])
         ax.imshow(grid, cmap="Blues")
         for (i, j), v in np.ndenumerate(grid):
-            ax.text(j, i, f"{('TP', 'FP', 'FN', 'TN')[2 * i + j]}\n{v}", ha="center", va="center", fontsize=9)
-        ax.set_xticks([0, 1], ["target", "not target"], fontsize=7)
+            color = "white" if v > grid.max() / 2 else "black"
+            label = ("TP", "FP", "FN", "TN")[2 * i + j]
+            ax.text(j, i, f"{label}\n{v}", ha="center", va="center", fontsize=9, color=color)
+        ax.set_xticks([0, 1], ["target", "other / unseen"], fontsize=7)
         ax.set_yticks([0, 1], ["committed", "none >= tau"], fontsize=7)
         ax.set_title(f"{arm}\ntau {tau}", fontsize=8)
     _save(fig, path)

@@ -1,14 +1,14 @@
-"""Where success is possible: navigable cells near a target from which the target is in view.
+"""Where success is possible: navigable cells near a target from which that target is in view.
 
-The standard success needs the base within the success distance of a target's footprint *and* the
-target visible in the final frame, so SPL's shortest path (thesis eq. 41, DESIGN.md section 7) runs to
-the nearest cell where both can hold. Rendering the camera from every candidate cell would cost a
+The standard success needs the base within the success distance of a target's footprint *and* that
+instance visible in the final frame, so SPL's shortest path (thesis eq. 41, DESIGN.md section 7) runs
+to the nearest cell where both can hold. Rendering the camera from every candidate cell would cost a
 frame each; instead each candidate casts rays from the camera's optical centre (facing the point, so
-only the vertical field of view limits it) to points spread through each target's bounding box. A
-cell is in view of an instance when at least ``MIN_POINTS_IN_VIEW`` rays reach that instance first. At the success
-distance one pixel spans about 5 mm, so a surface patch a ray reaches covers far more than the judge's
-200-pixel visibility floor; the test errs little either way, and only in where the shortest path ends.
-"""
+only the vertical field of view limits it) to points spread through the instance's bounding box. A
+cell is in view of an instance when at least ``MIN_POINTS_IN_VIEW`` rays reach that instance first.
+At the success distance one pixel spans about 5 mm, so a surface patch a ray reaches covers far more
+than the judge's 200-pixel visibility floor; the test errs little either way, and only in where the
+shortest path ends."""
 
 from __future__ import annotations
 

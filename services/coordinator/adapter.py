@@ -80,6 +80,13 @@ class CoordinatorServiceConfig(ServiceSettings):
         default=90.0, gt=0.0, description="how long a goto may take before it counts as timeout"
     )
     spin_timeout_s: float = Field(default=30.0, gt=0.0)
+    nav_wall_factor: float = Field(
+        default=4.0,
+        ge=1.0,
+        le=100.0,
+        description="a nav request waits this many times its sim-time timeout in wall seconds, plus 10 s "
+        "(a paced simulator runs slower than real time; the sim itself ends the action on its timeout)",
+    )
     memory_timeout_s: float = Field(default=5.0, gt=0.0)
 
 
@@ -237,7 +244,8 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
 
     def _navigate(self, action_id: str, key: str, request: NavGoal | NavSpin, timeout_s: float) -> None:
         try:
-            reply = self.transport.call(key, request, NavResult, timeout_s=timeout_s + 10.0)
+            wall_timeout_s = timeout_s * self.config.nav_wall_factor + 10.0
+            reply = self.transport.call(key, request, NavResult, timeout_s=wall_timeout_s)
             state, reason = reply.state, reply.reason
         except RpcError as exc:
             state = "timeout" if exc.code in (ErrorCode.TIMEOUT, ErrorCode.UNAVAILABLE) else "failed"

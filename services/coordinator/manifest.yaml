@@ -164,4 +164,5 @@ config:
   status_rate_hz: {default: 2.0, description: 'search/status publications per second'}
   nav_timeout_s: {default: 90.0, description: 'how long a goto may take before it counts as timeout'}
   spin_timeout_s: {default: 30.0, description: 'how long a spin may take before it counts as timeout'}
+  nav_wall_factor: {default: 4.0, description: 'a nav request waits this many times its sim-time timeout in wall seconds, plus 10 s (a paced sim runs slower than real time)'}
   memory_timeout_s: {default: 5.0, description: 'how long a memory query may take before it is given up'}

@@ -1,14 +1,17 @@
 """Zenoh adapter of the simulator: sensors out, navigation requests in, in real time (``sage run sim``).
 
 A step loop advances the core by ``time_scale / step_rate_hz`` of sim time per tick, so sim time runs
-``time_scale`` times faster than the wall clock. Camera frames, the SLAM map and the base pose are
-published at their configured sim-time rates; every stamp is sim time. ``nav/goto`` and ``nav/spin``
-start an action and reply when it ends, like Nav2's action servers; a new request preempts the running
-one, whose reply then says ``canceled``.
+at most ``time_scale`` times faster than the wall clock, and slower while the pacer holds it: sim time
+never leads the scorer's and detector's newest results by more than ``pacing.max_lead_s``
+(:mod:`.clock`), so a loaded machine slows the robot down instead of blinding it. Camera frames, the
+SLAM map and the base pose are published at their configured sim-time rates; every stamp is sim
+time. ``nav/goto`` and ``nav/spin`` start an action and reply when it ends, like Nav2's action
+servers; a new request preempts the running one, whose reply then says ``canceled``.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import threading
@@ -16,7 +19,7 @@ import time
 from collections.abc import Callable
 from typing import ClassVar, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from sage.common.config import ServiceSettings
 from sage.common.errors import ErrorCode, SageError
@@ -25,6 +28,7 @@ from sage.common.schemas import (
     Ack,
     CameraIntrinsics,
     Header,
+    Message,
     NavCancel,
     NavGoal,
     NavResult,
@@ -36,6 +40,7 @@ from sage.common.schemas import (
     SimTruthMsg,
 )
 from sage.common.service import Service
+from sage.services.sim.clock import ClockPacer, PacingConfig, SimTimer
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore
 from sage.services.sim.generator import generate_scene
@@ -51,7 +56,10 @@ class SimServiceConfig(ServiceSettings):
     scene_dir: str | None = Field(default=None, description="scene directory; None: generate from scene_seed")
     scene_seed: int = Field(default=0, ge=0, description="seed of the generated scene when scene_dir is None")
     seed: int = Field(default=0, ge=0, description="seed of the start pose and the sensor noise")
-    time_scale: float = Field(default=1.0, gt=0.0, le=50.0, description="sim seconds per wall second")
+    time_scale: float = Field(
+        default=1.0, gt=0.0, le=50.0, description="sim seconds per wall second, at most (see pacing)"
+    )
+    pacing: PacingConfig = Field(default_factory=PacingConfig)
     step_rate_hz: float = Field(
         default=20.0, gt=0.0, le=1000.0, description="motion integration ticks per wall second"
     )
@@ -71,6 +79,18 @@ class SimServiceConfig(ServiceSettings):
     nav_poll_s: float = Field(
         default=0.02, gt=0.0, le=1.0, description="how often a pending nav request checks its action"
     )
+
+    @model_validator(mode="after")
+    def _lead_covers_frames(self) -> SimServiceConfig:
+        """A consumer can only catch up to the newest frame, so the lead must span a few of them."""
+        period = 1.0 / self.sim.camera.rate_hz
+        if self.pacing.follow and self.pacing.max_lead_s < 2.0 * period:
+            raise ValueError(
+                f"pacing.max_lead_s is {self.pacing.max_lead_s} s but frames come every {period:.3g} s of sim "
+                "time: it must be at least two frame periods, or the clock would wait for a frame it has "
+                "not rendered (raise it, or set pacing.follow to [] to run on the wall clock alone)"
+            )
+        return self
 
 
 class SimService(Service[SimServiceConfig]):
@@ -99,20 +119,28 @@ class SimService(Service[SimServiceConfig]):
         t.serve("nav/spin", NavSpin, self._spin)
         t.serve("nav/cancel", NavCancel, self._cancel)
         self._requests: dict[str, int] = {}
+        self._pacer = ClockPacer(cfg.pacing)
+        for stream in cfg.pacing.follow:
+            t.subscribe(stream, Message, functools.partial(self._on_followed, stream))
+            self._count_held(stream, 0.0)  # exported from the start, so dashboards see a zero
+        self._held_by: list[str] = []
+        publish_rates = {
+            "camera": cfg.sim.camera.rate_hz,
+            "map": max(cfg.sim.mapping.rate_hz, 0.5),
+            "pose": cfg.pose_rate_hz,
+        }
+        self._timers = {name: SimTimer(rate) for name, rate in publish_rates.items()}
         log.info("sim: scene %s (%.0f m2, %d objects)", scene.name, scene.area_m2, len(scene.objects))
 
     def on_activate(self) -> None:
-        cfg, ts = self.config, self.config.time_scale
-        self.add_loop("step", cfg.step_rate_hz, self._step)
-        self.add_loop("camera", cfg.sim.camera.rate_hz * ts, self._publish_frame)
-        self.add_loop("map", max(cfg.sim.mapping.rate_hz, 0.5) * ts, self._publish_map)
-        self.add_loop("pose", cfg.pose_rate_hz * ts, self._publish_pose)
+        self.add_loop("step", self.config.step_rate_hz, self._step)
 
     def health_detail(self) -> dict[str, object]:
         return {
             "scene": self.core.scene.name,
             "sim_time_s": round(self.core.time_s, 2),
             "time_scale": self.config.time_scale,
+            "clock_held_by": self._held_by,
         }
 
     def _header(self, stream: str) -> Header:
@@ -122,9 +150,44 @@ class SimService(Service[SimServiceConfig]):
         )
 
     # -- loops -----------------------------------------------------------------------------------------
+    def _count_held(self, stream: str, steps: float) -> None:
+        self.metrics.count(
+            "sage_sim_clock_held_steps_total",
+            "steps the sim clock held because a followed stream lagged",
+            steps,
+            stream=stream,
+        )
+
+    def _on_followed(self, stream: str, msg: Message) -> None:
+        header = getattr(msg, "header", None)
+        if not isinstance(header, Header):
+            raise SageError(ErrorCode.INVALID, f"{msg.SCHEMA} on {stream} has no header to pace the clock by")
+        with self._lock:
+            self._pacer.observe(stream, header.stamp_s, time.monotonic())
+
     def _step(self) -> None:
-        with self._lock, self.metrics.stage("step"):
-            self.core.step(self.config.time_scale / self.config.step_rate_hz)
+        """Advance the clock unless the pacer holds it, then publish each stream whose sim-time period passed.
+
+        Rendering on this thread is deliberate: while a frame renders the clock stands still, so frames
+        come at their sim-time rate however slow the CPU is, as in the synchronous runner.
+        """
+        with self._lock:
+            self._held_by = self._pacer.holding(self.core.time_s, time.monotonic())
+            for stream in self._held_by:
+                self._count_held(stream, 1.0)
+            if self._held_by:
+                return
+            with self.metrics.stage("step"):
+                self.core.step(self.config.time_scale / self.config.step_rate_hz)
+            now = self.core.time_s
+            due = {name for name, timer in self._timers.items() if timer.due(now)}
+        self.metrics.set_gauge("sage_sim_time_seconds", "simulated time since the sim started", now)
+        if "pose" in due:
+            self._publish_pose()
+        if "camera" in due:
+            self._publish_frame()
+        if "map" in due:
+            self._publish_map()
 
     def _publish_frame(self) -> None:
         with self._lock, self.metrics.stage("render"):

@@ -5,8 +5,10 @@ caster (built once per scene), the camera, the lidar and its log-odds mapper, th
 and the ground truth. It reads no clock: time advances only through :meth:`SimCore.step`.
 
 Per step the running action (goto or spin) produces velocity commands that move the base in
-sub-steps of at most ``base.control_period_s``; every sub-step is checked against the true geometry,
-and a blocked base does not move (it may still turn). The lidar is scanned into the map at
+sub-steps of at most ``base.control_period_s``; every sub-step is checked against the true geometry.
+A base that grazes an obstacle slides along it (the motion loses its component into the obstacle, as
+in a physics engine); one that runs into it head-on does not move (it may still turn). Either way the
+navigator hears where it bumped. The lidar is scanned into the map at
 ``mapping.rate_hz`` of sim time (and once at reset), so navigation always works on the robot's own
 map. Rendering is on demand: drivers call :meth:`SimCore.render_rgbd` at the camera rate they want.
 """
@@ -36,6 +38,20 @@ log = logging.getLogger(__name__)
 
 Pose2D = tuple[float, float, float]
 MAX_SPIN_RAD = 4.0 * math.pi
+
+
+def slide_along(
+    start: tuple[float, float], end: tuple[float, float], contact: tuple[float, float]
+) -> tuple[float, float]:
+    """Where a move from ``start`` to ``end`` ends once it loses its component toward ``contact``."""
+    nx, ny = contact[0] - start[0], contact[1] - start[1]
+    norm = math.hypot(nx, ny)
+    mx, my = end[0] - start[0], end[1] - start[1]
+    if norm < 1e-9:
+        return start
+    nx, ny = nx / norm, ny / norm
+    into = max(0.0, mx * nx + my * ny)
+    return start[0] + mx - into * nx, start[1] + my - into * ny
 
 
 @dataclass(frozen=True)
@@ -198,14 +214,17 @@ class SimCore:
         else:
             nx = x + v / w * (math.sin(yaw + w * dt) - math.sin(yaw))
             ny = y - v / w * (math.cos(yaw + w * dt) - math.cos(yaw))
-        blocked = v != 0.0 and self.ground_truth.collides(nx, ny)
-        if blocked:
-            nx, ny = x, y
+        bumped_at = None
+        if v != 0.0 and self.ground_truth.collides(nx, ny):
+            bumped_at = self.ground_truth.contact_point(nx, ny)
+            sx, sy = slide_along((x, y), (nx, ny), bumped_at)
+            free = math.hypot(sx - x, sy - y) > 1e-6 and not self.ground_truth.collides(sx, sy)
+            nx, ny = (sx, sy) if free else (x, y)
         moved = math.hypot(nx - x, ny - y)
         self._pose = (nx, ny, wrap_angle(yaw + w * dt))
         self._path_length_m += moved
         self._time_s += dt
-        self._navigator.on_motion(moved, blocked, self._time_s, self._pose)
+        self._navigator.on_motion(moved, bumped_at, self._time_s, self._pose)
         while self._time_s >= self._next_scan_s - 1e-9:
             self.update_map()
             self._next_scan_s += 1.0 / self.config.mapping.rate_hz

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.path import Path as PolygonPath
+from scipy import ndimage
 
 from sage.services.sim.config import BaseConfig, GroundTruthConfig
 from sage.services.sim.geometry import Solid, footprint_window, paint_footprint, rasterize, scene_solids
@@ -62,6 +63,7 @@ class GroundTruth:
             self.obstacles, self.room_ids > 0, base.radius_m, self.grid.resolution_m
         )
         self._rooms = {r.id: r for r in scene.rooms}
+        self._nearest: np.ndarray | None = None  # nearest obstacle cell of each cell, built on first contact
         by_object: dict[int, list[Solid]] = {}
         for s in solids:
             if s.instance_id:
@@ -177,6 +179,19 @@ class GroundTruth:
         if not self.grid.contains_cell(iy, ix):
             return 0.0
         return float(self.clearance_m[iy, ix])
+
+    def contact_point(self, x: float, y: float) -> tuple[float, float]:
+        """Where a base whose disc would be centred at ``(x, y)`` touches the world: the nearest true
+        obstacle cell's centre, or the point itself where it leaves the building or has no obstacle near."""
+        iy, ix = self.grid.cell_of(x, y)
+        if not self.grid.contains_cell(iy, ix) or self.clearance_m[iy, ix] >= self.base.radius_m:
+            return x, y
+        if self._nearest is None:
+            self._nearest = ndimage.distance_transform_edt(
+                ~self.obstacles, return_distances=False, return_indices=True
+            )
+        oy, ox = self._nearest[:, iy, ix]
+        return self.grid.center_of(int(oy), int(ox))
 
     def collides(self, x: float, y: float) -> bool:
         """Would the base's disc centred here overlap true geometry (or leave the building)?"""

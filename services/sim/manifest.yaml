@@ -81,7 +81,10 @@ config:
   scene_dir: {default: null, description: 'scene directory; None: generate from scene_seed'}
   scene_seed: {default: 0, description: 'seed of the generated scene when scene_dir is None'}
   seed: {default: 0, description: 'seed of the start pose and the sensor noise'}
-  time_scale: {default: 1.0, description: 'sim seconds per wall second'}
+  time_scale: {default: 1.0, description: 'sim seconds per wall second, at most (see pacing)'}
+  pacing.follow: {default: [scorer/similarity, detector/nodes], description: 'keys whose header stamps pace the clock; []: wall-clock time only'}
+  pacing.max_lead_s: {default: 1.0, description: 'sim seconds the clock may lead the slowest live followed stream'}
+  pacing.stale_after_s: {default: 5.0, description: 'wall seconds of silence after which a followed stream is not waited for'}
   step_rate_hz: {default: 20.0, description: 'motion integration ticks per wall second'}
   pose_rate_hz: {default: 10.0, description: 'base pose publications per sim second'}
   publish_truth: {default: true, description: 'attach instance ids for the sim perception backends'}

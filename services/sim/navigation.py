@@ -15,6 +15,11 @@
   The path is checked after each map update and replanned when it runs into a lethal cell, and at
   most every ``replan_period_s`` when the map has changed; a base blocked by true geometry for
   ``blocked_timeout_s`` fails ``blocked``.
+* **Bump layer**: the lidar's scan plane misses what overhangs it (a chair seat, a table top), so the
+  SLAM map can show free space the base cannot enter. Where the base bumps into something, the cell
+  just ahead of it is marked occupied for every later plan (like Nav2's bumper and range layers) and
+  the path is replanned at once, so the robot goes around instead of pushing into the same spot until
+  the action fails.
 """
 
 from __future__ import annotations
@@ -267,12 +272,28 @@ class Navigator:
         self._actions: dict[int, _Action] = {}
         self._active: int | None = None
         self._next_id = 1
+        self._bumps: set[tuple[int, int]] = set()
+
+    @property
+    def _version(self) -> int:
+        """Changes whenever the map the planner sees changes: a new scan or a new bump."""
+        return self._map.scans + len(self._bumps)
+
+    def occupancy(self) -> np.ndarray:
+        """The SLAM map with the bump layer marked occupied: what plans and path checks use."""
+        occupancy = self._map.occupancy()
+        if not self._bumps:
+            return occupancy
+        marked = occupancy.copy()
+        rows, cols = zip(*self._bumps, strict=True)
+        marked[list(rows), list(cols)] = OCCUPIED
+        return marked
 
     def costmap(self) -> tuple[Costmap, int]:
-        """The costmap of the current SLAM map and the map version it was built from (cached)."""
-        version = self._map.scans
+        """The costmap of the current SLAM map and bump layer, and the version it was built from (cached)."""
+        version = self._version
         if self._costmap is None or self._costmap[1] != version:
-            self._costmap = (build_costmap(self._map.occupancy(), self.grid, self.base, self.nav), version)
+            self._costmap = (build_costmap(self.occupancy(), self.grid, self.base, self.nav), version)
         return self._costmap
 
     @property
@@ -396,22 +417,27 @@ class Navigator:
 
     def _still_valid(self, action: _Action, pose: tuple[float, float, float], now_s: float) -> bool:
         """After a map update, replan if the path ahead now runs into a lethal cell or the plan is old."""
-        version = self._map.scans
+        version = self._version
         if version == action.checked_map_version:
             return True
         action.checked_map_version = version
         assert action.follower is not None
         lethal_m = self.base.radius_m + self.nav.inflation_padding_m
-        crossing = path_blocked(self._map.occupancy(), self.grid, action.follower.remaining()[1:], lethal_m)
+        crossing = path_blocked(self.occupancy(), self.grid, action.follower.remaining()[1:], lethal_m)
         if crossing or now_s - action.planned_s >= self.nav.replan_period_s:
             return self._plan(action, pose, now_s)
         return True
 
     def on_motion(
-        self, moved_m: float, blocked: bool, now_s: float, pose: tuple[float, float, float]
+        self,
+        moved_m: float,
+        bumped_at: tuple[float, float] | None,
+        now_s: float,
+        pose: tuple[float, float, float],
     ) -> None:
-        """Account a sub-step's motion: path length, and the blocked timer that fails a stuck base.
+        """Account a sub-step's motion: path length, the bump layer, and the timer that fails a stuck base.
 
+        ``bumped_at`` is the point the base ran into when true geometry stopped it (None: not blocked).
         The timer runs from the first blocked sub-step until the base moves again; turning in place in
         between does not reset it, so a base that keeps turning and bumping still fails ``blocked``.
         """
@@ -421,12 +447,15 @@ class Navigator:
         action.status = replace(action.status, path_length_m=action.status.path_length_m + moved_m)
         if moved_m > 0.0:
             action.blocked_since_s = None
-        if not blocked:
+        if bumped_at is None:
             return
+        cell = self.grid.cell_of(*bumped_at)
+        new_bump = self.grid.contains_cell(*cell) and cell not in self._bumps
+        if new_bump:
+            self._bumps.add(cell)
+        first = action.blocked_since_s is None
         if action.blocked_since_s is None:
             action.blocked_since_s = now_s
-            if action.status.kind == "goto" and not action.aligning:
-                self._plan(action, pose, now_s)
         elif now_s - action.blocked_since_s >= self.nav.blocked_timeout_s:
             self._finish(
                 action,
@@ -435,3 +464,6 @@ class Navigator:
                 f"blocked by an obstacle for {self.nav.blocked_timeout_s:.1f} s",
                 now_s,
             )
+            return
+        if (first or new_bump) and action.status.kind == "goto" and not action.aligning:
+            self._plan(action, pose, now_s)

@@ -49,7 +49,9 @@ def test_same_seed_same_numbers() -> None:
 
 @pytest.mark.timeout(1200)
 def test_demo_over_zenoh_processes(tmp_path: Path) -> None:
-    report = run_demo(tmp_path, scene_seed=1, num_queries=3, time_limit_s=150.0, print_fn=lambda *_: None)
+    report = run_demo(
+        tmp_path, scene_seed=1, num_queries=3, time_limit_s=300.0, time_scale=2.0, print_fn=lambda *_: None
+    )
     data = json.loads((tmp_path / "report.json").read_text())
     assert (tmp_path / "trajectory.png").stat().st_size > 10_000
     assert len(data["queries"]) == 3

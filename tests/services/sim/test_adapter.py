@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,19 @@ import pytest
 from sage.common import codec
 from sage.common.config import ZenohConfig
 from sage.common.errors import ErrorCode, RpcError
-from sage.common.schemas import ErrorReply, NavGoal, NavResult, NavSpin, OccupancyGrid, PoseStamped, RGBDFrame
+from sage.common.schemas import (
+    Ack,
+    ErrorReply,
+    Header,
+    NavGoal,
+    NavResult,
+    NavSpin,
+    OccupancyGrid,
+    Pose,
+    PoseStamped,
+    RGBDFrame,
+    Similarity,
+)
 from sage.common.transport import Transport
 from sage.services.sim.adapter import SimService, SimServiceConfig
 from sage.services.sim.generator import generate_scene
@@ -78,3 +91,52 @@ def test_goto_spin_and_errors(stack: tuple[SimService, Transport]) -> None:
         )
     assert info.value.code == ErrorCode.INVALID and "angle_rad" in info.value.message
     assert service.state == "active"
+
+
+def _wait(predicate: Callable[[], bool], timeout_s: float = 20.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_clock_holds_while_the_scorer_lags(stack: tuple[SimService, Transport]) -> None:
+    service, transport = stack
+    publish = transport.publisher("scorer/similarity")
+
+    def scored(stamp_s: float) -> None:
+        header = Header(robot_id="robot0", stamp_s=stamp_s)
+        publish(
+            Similarity(
+                header=header, task_id="t", prompts=["bed"], values=[0.1], camera_pose=Pose(), frame_seq=0
+            )
+        )
+
+    assert _wait(lambda: service.core.time_s > 3.0)
+    scored(0.5)
+    assert _wait(lambda: service.health_detail()["clock_held_by"] == ["scorer/similarity"])
+    held_at = service.core.time_s
+    time.sleep(0.5)
+    assert service.core.time_s == held_at  # no motion, no new frames while the scorer catches up
+    scored(held_at)
+    assert _wait(lambda: service.core.time_s > held_at + 1.5)
+    # a message with no header on a followed key is refused and counted; the clock is unaffected
+    transport.publisher("detector/nodes")(Ack())
+    key = {
+        "service": "sim",
+        "instance": "sim-test",
+        "key": transport.key("detector/nodes"),
+        "reason": "invalid",
+    }
+    assert _wait(
+        lambda: service.metrics.registry.get_sample_value("sage_messages_rejected_total", key) == 1.0
+    )
+    assert service.state == "active"
+
+
+def test_pacing_lead_must_span_two_frames() -> None:
+    with pytest.raises(ValueError, match="at least two frame periods"):
+        SimServiceConfig.model_validate({"pacing": {"max_lead_s": 0.1}, "sim": {"camera": {"rate_hz": 10.0}}})
+    SimServiceConfig.model_validate({"pacing": {"follow": [], "max_lead_s": 0.1}})

@@ -9,7 +9,7 @@ import pytest
 
 from sage.common.sim_truth import SimTruth
 from sage.services.sim.config import SimConfig
-from sage.services.sim.core import SimCore
+from sage.services.sim.core import SimCore, slide_along
 from sage.services.sim.generator import generate_scene
 from sage.services.sim.mapping import FREE, UNKNOWN
 from sage.services.sim.render import camera_pose
@@ -65,16 +65,37 @@ def test_unreachable_and_outside_goals_fail_cleanly(two_rooms) -> None:
     assert_never_inside_geometry(sim)
 
 
-def test_an_obstacle_the_lidar_cannot_see_blocks_the_base(two_rooms, make_box) -> None:
+def test_an_obstacle_the_lidar_cannot_see_closes_the_door_once_bumped(two_rooms, make_box) -> None:
     """A bar at 0.5 to 0.8 m across the door: above the scan plane, below the base's top."""
     bar = make_box(1, 4.0, 2.0, (0.5, 1.0, 0.3), z=0.5)
     sim = SimCore(two_rooms(objects=[bar]), SimConfig(start_pose=(2.0, 2.0, 0.0)), seed=0)
     action = sim.goto(6.0, 2.0, timeout_s=60.0)
     run(sim, action)
     status = sim.action_status(action)
-    assert (status.state, status.reason) == ("failed", "blocked"), status
+    # the bump layer marks where the base ran into the bar, and the replan finds the door shut
+    assert (status.state, status.reason) == ("failed", "no_path"), status
     assert_never_inside_geometry(sim)
     assert max(x for x, _, _ in sim.trajectory) < 4.0 - 0.25 - RADIUS + 0.05
+    again = sim.goto(6.0, 2.0, timeout_s=60.0)
+    assert (sim.action_status(again).state, sim.action_status(again).reason) == ("failed", "no_path")
+
+
+def test_a_bumped_overhang_is_driven_around(room_scene, make_box) -> None:
+    """A table top (0.6 to 0.7 m, no legs the lidar sees) in the middle of the way: bump, replan, pass."""
+    top = make_box(1, 3.0, 2.0, (0.8, 1.2, 0.1), z=0.6)
+    sim = SimCore(room_scene(objects=[top]), SimConfig(start_pose=(1.0, 2.0, 0.0)), seed=0)
+    action = sim.goto(5.0, 2.0, timeout_s=90.0)
+    run(sim, action)
+    status = sim.action_status(action)
+    assert status.state == "succeeded", status
+    assert_never_inside_geometry(sim)
+    assert any(abs(y - 2.0) > 0.6 + RADIUS for x, y, _ in sim.trajectory if abs(x - 3.0) < 0.1)
+
+
+def test_a_blocked_move_keeps_only_its_part_along_the_obstacle() -> None:
+    assert slide_along((1.0, 1.0), (1.05, 0.97), (1.0, 0.0)) == pytest.approx((1.05, 1.0))
+    assert slide_along((1.0, 1.0), (1.0, 0.95), (1.0, 0.0)) == pytest.approx((1.0, 1.0))  # head-on
+    assert slide_along((1.0, 1.0), (1.05, 1.02), (1.0, 0.0)) == pytest.approx((1.05, 1.02))  # moving away
 
 
 def test_spin_turns_in_place(room_scene) -> None:

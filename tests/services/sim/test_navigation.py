@@ -106,7 +106,7 @@ def _drive(nav: Navigator, pose: tuple[float, float, float], seconds: float, dt:
         x, y, yaw = pose
         pose = (x + v * math.cos(yaw) * dt, y + v * math.sin(yaw) * dt, yaw + w * dt)
         t += dt
-        nav.on_motion(abs(v) * dt, False, t, pose)
+        nav.on_motion(abs(v) * dt, None, t, pose)
     return pose, t
 
 
@@ -148,3 +148,20 @@ def test_preemption_cancel_timeout_and_spin() -> None:
     assert nav.cancel(fourth, 0.2).reason == "canceled"  # cancelling again changes nothing
     with pytest.raises(KeyError, match="no navigation action with id 99"):
         nav.status(99)
+
+
+def test_a_bump_marks_the_map_for_later_plans_and_replans_at_once() -> None:
+    fake = FakeMap(walled())
+    nav = Navigator(NAV, BASE, GRID, fake)
+    action = nav.goto((5.0, 2.0), None, 60.0, 0.0, (1.0, 2.0, 0.0))
+    _, version = nav.costmap()
+    nav.on_motion(0.0, (2.0, 2.0), 0.1, (1.8, 2.0, 0.0))
+    assert nav.occupancy()[GRID.cell_of(2.0, 2.0)] == OCCUPIED
+    assert fake.grid[GRID.cell_of(2.0, 2.0)] == FREE  # the SLAM map itself is untouched
+    costmap, new_version = nav.costmap()
+    assert new_version != version and costmap.lethal[GRID.cell_of(2.0, 2.0)]
+    follower = nav._actions[action].follower
+    assert follower is not None
+    passing = follower.path[np.abs(follower.path[:, 0] - 2.0) < 0.1]
+    assert passing.size and (np.abs(passing[:, 1] - 2.0) >= BASE.radius_m).all()  # it goes around the bump
+    assert nav.status(action).state == "running"
