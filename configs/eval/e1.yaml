@@ -18,9 +18,11 @@ arms:
   - name: nearest_frontier
     description: >-
       geometric exploration: the nearest frontier (straight-line distance, through a steep proximity
-      weight; value map, costmap and memory out of the ranking), detector-only confirmation
+      weight; value map, costmap and memory out of the ranking), detector-only confirmation, no
+      relevance filtering of frontiers
     memory: "off"
     overrides:
+      coordinator.relevance.exploration.suppress: false
       coordinator.fusion.variant: detector
       coordinator.fusion.beta: 1.0
       coordinator.frontiers.score_floor: 1.0
@@ -28,9 +30,10 @@ arms:
       coordinator.fusion.alpha_prox: 100.0
       coordinator.fusion.r_prox_m: 10.0
   - name: vlfm_like
-    description: "VLFM-like: value-map guided frontiers, detector-only confirmation, no memory"
+    description: "VLFM-like: value-map guided frontiers, detector-only confirmation, no memory, no relevance filtering"
     memory: "off"
     overrides:
+      coordinator.relevance.exploration.suppress: false
       coordinator.fusion.variant: detector
       coordinator.fusion.beta: 1.0
   - name: sage_beta0

@@ -147,6 +147,14 @@ def run_evaluation(
             f"{out_dir} holds a run of a different config ({previous.get('name')!r}, digest "
             f"{str(previous.get('config_digest'))[:12]}); resume it with the same config or choose another --out"
         )
+    versions = {str(s.get("code_version")) for s in (previous or {}).get("sessions", [])}
+    if versions - {code_version()}:
+        log.warning(
+            "%s was started with code version %s and is resumed with %s: its results will mix code versions",
+            out_dir,
+            ", ".join(sorted(versions)),
+            code_version(),
+        )
     store = ResultStore(out_dir)
     done = done_keys(store.load())
     episodes = plan(config)

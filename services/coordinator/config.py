@@ -133,6 +133,11 @@ class RelevanceMapConfig(StrictModel):
         le=1.0,
         description="nodes whose own score is at or above this are never suppressed",
     )
+    suppress: bool = Field(
+        default=True,
+        description="false: the map still accumulates (status, pictures) but withholds no node, as in "
+        "methods without relevance filtering (the VLFM-like and nearest-frontier baselines)",
+    )
 
     @model_validator(mode="after")
     def _threshold_below_clamp(self) -> RelevanceMapConfig:

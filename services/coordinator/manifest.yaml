@@ -96,6 +96,7 @@ config:
   coordinator.relevance.exploration.max_value: {default: 2.0, description: 'relevance is clamped here so that decay can release a region in bounded time'}
   coordinator.relevance.exploration.query_radius_m: {default: 0.5, description: 'a node''s relevance is the maximum within this radius (object centroids often sit inside an occupied footprint that rays never enter)'}
   coordinator.relevance.exploration.exempt_min_score: {default: null, description: 'nodes whose own score is at or above this are never suppressed'}
+  coordinator.relevance.exploration.suppress: {default: true, description: 'false: accumulate but withhold no node (baselines without relevance filtering)'}
   coordinator.relevance.memory.hfov_deg: {default: 70.0, description: 'field of view that accumulates relevance'}
   coordinator.relevance.memory.max_range_m: {default: 3.5, description: 'cells farther than this accumulate nothing'}
   coordinator.relevance.memory.radial_sharpness: {default: 0.5, description: 'sigma_r of eq. 39 = max_range_m * radial_sharpness'}
@@ -107,6 +108,7 @@ config:
   coordinator.relevance.memory.max_value: {default: 2.0, description: 'relevance is clamped here so that decay can release a region in bounded time'}
   coordinator.relevance.memory.query_radius_m: {default: 0.5, description: 'a node''s relevance is the maximum within this radius (object centroids often sit inside an occupied footprint that rays never enter)'}
   coordinator.relevance.memory.exempt_min_score: {default: null, description: 'nodes whose own score is at or above this are never suppressed'}
+  coordinator.relevance.memory.suppress: {default: true, description: 'false: accumulate but withhold no node (baselines without relevance filtering)'}
   coordinator.relevance.detection.hfov_deg: {default: 70.0, description: 'field of view that accumulates relevance'}
   coordinator.relevance.detection.max_range_m: {default: 3.5, description: 'cells farther than this accumulate nothing'}
   coordinator.relevance.detection.radial_sharpness: {default: 0.5, description: 'sigma_r of eq. 39 = max_range_m * radial_sharpness'}
@@ -118,6 +120,7 @@ config:
   coordinator.relevance.detection.max_value: {default: 2.0, description: 'relevance is clamped here so that decay can release a region in bounded time'}
   coordinator.relevance.detection.query_radius_m: {default: 0.5, description: 'a node''s relevance is the maximum within this radius (object centroids often sit inside an occupied footprint that rays never enter)'}
   coordinator.relevance.detection.exempt_min_score: {default: 0.8, description: 'nodes whose own score is at or above this are never suppressed'}
+  coordinator.relevance.detection.suppress: {default: true, description: 'false: accumulate but withhold no node (baselines without relevance filtering)'}
   coordinator.costmap.inflation_radius_m: {default: 0.55, description: 'Nav2 inflation layer default'}
   coordinator.costmap.cost_scaling_factor: {default: 3.0, description: 'Nav2 inflation layer default (1/m)'}
   coordinator.fusion.variant: {default: all, description: 'Noisy-OR terms used (E4 ablation)'}

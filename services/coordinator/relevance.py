@@ -126,6 +126,8 @@ class RelevanceMap:
 
     def suppressed(self, xy_m: np.ndarray, scores: np.ndarray) -> np.ndarray:
         """Which of N nodes to withhold: relevance at or above the threshold, unless exempt by their score."""
+        if not self.config.suppress:
+            return np.zeros(xy_m.shape[0], dtype=bool)
         mask = self.lookup(xy_m) >= self.config.suppress_threshold
         if self.config.exempt_min_score is not None:
             mask &= np.asarray(scores) < self.config.exempt_min_score

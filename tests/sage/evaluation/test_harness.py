@@ -129,6 +129,20 @@ def test_a_different_config_does_not_resume(first_run: tuple[Path, EvalConfig], 
         run_evaluation(other, run_dir, progress=False)
 
 
+def test_resuming_with_other_code_warns(
+    first_run: tuple[Path, EvalConfig], tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    run_dir, config = first_run
+    resumed = tmp_path / "d"
+    shutil.copytree(run_dir, resumed)
+    info = json.loads((resumed / "run.json").read_text())
+    info["sessions"][0]["code_version"] = "git 0000000"
+    (resumed / "run.json").write_text(json.dumps(info))
+    with caplog.at_level("WARNING", logger="sage.evaluation.harness"):
+        assert run_evaluation(config, resumed, progress=False).queries_written == 0
+    assert "mix code versions" in caplog.text and "git 0000000" in caplog.text
+
+
 def test_report_from_the_files(first_run: tuple[Path, EvalConfig], tmp_path: Path) -> None:
     run_dir, _ = first_run
     path, summary = write_report(run_dir, tmp_path / "report")

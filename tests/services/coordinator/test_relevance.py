@@ -70,6 +70,13 @@ def test_high_confidence_detections_are_exempt():
     assert rmap.suppressed(both, np.array([0.79, 0.8, 0.95])).tolist() == [True, False, False]
 
 
+def test_a_map_that_does_not_suppress_still_accumulates():
+    rmap = exploration_map(suppress=False)
+    rmap.update(cast(np.zeros(GEOMETRY.shape, dtype=np.int8)), steps=3)
+    assert rmap.values()[AHEAD] == pytest.approx(1.059972, rel=1e-5)
+    assert rmap.suppressed(AHEAD_XY, np.array([0.0])).tolist() == [False]
+
+
 def test_occluded_cells_accumulate_nothing():
     grid = np.zeros(GEOMETRY.shape, dtype=np.int8)
     grid[20:40, 15] = 100
