@@ -85,6 +85,25 @@ def _parse_value(text: str) -> Any:
         return text
 
 
+def read_yaml_mapping(file: Path, what: str) -> dict[str, Any]:
+    """The YAML mapping in ``file`` (empty: ``{}``); ``what`` names the file in the error."""
+    try:
+        loaded = yaml.safe_load(file.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{what} is not valid YAML: {exc}") from exc
+    if not isinstance(loaded, dict):
+        raise ConfigError(f"{what} must hold a mapping at the top level")
+    return loaded
+
+
+def describe_errors(exc: pydantic.ValidationError) -> str:
+    """One indented line per validation error, naming the field by its dotted path."""
+    return "\n".join(
+        f"  {'.'.join(str(p) for p in err['loc']) or '(top level)'}: {err['msg']}"
+        for err in exc.errors(include_url=False)
+    )
+
+
 def load_config(
     model: type[C],
     service: str,
@@ -98,13 +117,7 @@ def load_config(
         file = Path(path)
         if not file.is_file():
             raise ConfigError(f"config file {file} does not exist")
-        try:
-            loaded = yaml.safe_load(file.read_text()) or {}
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"config file {file} is not valid YAML: {exc}") from exc
-        if not isinstance(loaded, dict):
-            raise ConfigError(f"config file {file} must hold a mapping at the top level")
-        data = loaded
+        data = read_yaml_mapping(file, f"config file {file}")
     for item in overrides or []:
         key, sep, value = item.partition("=")
         if not sep or not key:
@@ -117,11 +130,7 @@ def load_config(
     try:
         return model.model_validate(data)
     except pydantic.ValidationError as exc:
-        lines = [
-            f"  {'.'.join(str(p) for p in err['loc']) or '(top level)'}: {err['msg']}"
-            for err in exc.errors(include_url=False)
-        ]
-        raise ConfigError(f"invalid {service} config:\n" + "\n".join(lines)) from exc
+        raise ConfigError(f"invalid {service} config:\n{describe_errors(exc)}") from exc
 
 
 def dump_config(config: BaseModel) -> str:

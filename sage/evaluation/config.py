@@ -20,7 +20,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import Field, ValidationError, field_validator, model_validator
 
-from sage.common.config import ConfigError, StrictModel
+from sage.common.config import ConfigError, StrictModel, describe_errors, read_yaml_mapping
 from sage.runner import RatesConfig
 from sage.stack import StackConfig
 
@@ -211,12 +211,7 @@ def load_eval_config(name_or_path: str, overrides: list[str] | None = None) -> E
                 f"({', '.join(named) or f'none in {CONFIG_DIR}'})"
             )
         path = named[name_or_path]
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"eval config {path} is not valid YAML: {exc}") from exc
-    if not isinstance(data, dict):
-        raise ConfigError(f"eval config {path} must hold a mapping at the top level")
+    data = read_yaml_mapping(path, f"eval config {path}")
     for item in overrides or []:
         key, sep, value = item.partition("=")
         if not sep or not key:
@@ -225,8 +220,4 @@ def load_eval_config(name_or_path: str, overrides: list[str] | None = None) -> E
     try:
         return EvalConfig.model_validate(data)
     except ValidationError as exc:
-        lines = [
-            f"  {'.'.join(str(p) for p in e['loc']) or '(top level)'}: {e['msg']}"
-            for e in exc.errors(include_url=False)
-        ]
-        raise ConfigError(f"invalid eval config {path}:\n" + "\n".join(lines)) from exc
+        raise ConfigError(f"invalid eval config {path}:\n{describe_errors(exc)}") from exc

@@ -147,13 +147,14 @@ def run_evaluation(
             f"{out_dir} holds a run of a different config ({previous.get('name')!r}, digest "
             f"{str(previous.get('config_digest'))[:12]}); resume it with the same config or choose another --out"
         )
+    version = code_version()
     versions = {str(s.get("code_version")) for s in (previous or {}).get("sessions", [])}
-    if versions - {code_version()}:
+    if versions - {version}:
         log.warning(
             "%s was started with code version %s and is resumed with %s: its results will mix code versions",
             out_dir,
             ", ".join(sorted(versions)),
-            code_version(),
+            version,
         )
     store = ResultStore(out_dir)
     done = done_keys(store.load())
@@ -164,7 +165,7 @@ def run_evaluation(
     n_workers = workers or config.workers
     session = SessionSummary(
         started=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        code_version=code_version(),
+        code_version=version,
         workers=n_workers,
         episodes_planned=len(todo),
     )

@@ -16,8 +16,8 @@
   most every ``replan_period_s`` when the map has changed; a base blocked by true geometry for
   ``blocked_timeout_s`` fails ``blocked``.
 * **Bump layer**: the lidar's scan plane misses what overhangs it (a chair seat, a table top), so the
-  SLAM map can show free space the base cannot enter. Where the base bumps into something, the cell
-  just ahead of it is marked occupied for every later plan (like Nav2's bumper and range layers) and
+  SLAM map can show free space the base cannot enter. Where the base bumps into something, the true
+  obstacle cell it touched is marked occupied for every later plan (like Nav2's bumper and range layers) and
   the path is replanned at once, so the robot goes around instead of pushing into the same spot until
   the action fails.
 """

@@ -6,34 +6,16 @@ from collections.abc import Callable
 from typing import Any
 
 import pytest
+from scene_helpers import T, box, walls_around
 
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore
-from sage.services.sim.scene import Door, ObjectPose, Part, Room, Scene, SceneObject, Wall
-
-T = 0.1  # wall thickness
-
-
-def _walls_around(x0: float, y0: float, x1: float, y1: float) -> list[Wall]:
-    h = T / 2
-    return [
-        Wall(start_xy=(x0 - h, y0), end_xy=(x1 + h, y0), thickness_m=T),
-        Wall(start_xy=(x0 - h, y1), end_xy=(x1 + h, y1), thickness_m=T),
-        Wall(start_xy=(x0, y0 - h), end_xy=(x0, y1 + h), thickness_m=T),
-        Wall(start_xy=(x1, y0 - h), end_xy=(x1, y1 + h), thickness_m=T),
-    ]
+from sage.services.sim.scene import Door, Room, Scene, SceneObject, Wall
 
 
 def bed_at(x: float, y: float, object_id: int = 1) -> SceneObject:
     """A 1 x 1 x 0.6 m box labelled "bed", footprint x-0.5..x+0.5, y-0.5..y+0.5."""
-    return SceneObject(
-        id=object_id,
-        category="bed",
-        color_name="red",
-        color_rgb=(0.8, 0.1, 0.1),
-        pose=ObjectPose(x_m=x, y_m=y),
-        parts=[Part(shape="box", size_m=(1.0, 1.0, 0.6))],
-    )
+    return box(object_id, x, y, (1.0, 1.0, 0.6), category="bed")
 
 
 def corridor_scene() -> Scene:
@@ -43,25 +25,11 @@ def corridor_scene() -> Scene:
     From (1, 2) the nearest cell within 1.0 m of the bed lies at x = 5.0 on the line y = 2, so the
     shortest path is 4.0 m (to the grid's resolution).
     """
-    chair = SceneObject(
-        id=2,
-        category="chair",
-        color_name="blue",
-        color_rgb=(0.1, 0.1, 0.8),
-        pose=ObjectPose(x_m=1.0, y_m=3.5),
-        parts=[Part(shape="box", size_m=(0.4, 0.4, 0.9))],
-    )
-    trash = SceneObject(
-        id=3,
-        category="trash can",
-        color_name="grey",
-        color_rgb=(0.5, 0.5, 0.5),
-        pose=ObjectPose(x_m=3.5, y_m=0.6),
-        parts=[Part(shape="box", size_m=(0.2, 0.2, 0.4))],
-    )
+    chair = box(2, 1.0, 3.5, (0.4, 0.4, 0.9), "chair", color_name="blue", color_rgb=(0.1, 0.1, 0.8))
+    trash = box(3, 3.5, 0.6, (0.2, 0.2, 0.4), "trash can", color_name="grey", color_rgb=(0.5, 0.5, 0.5))
     room = Room(id=1, room_type="bedroom", polygon_xy=[(0, 0), (8, 0), (8, 4), (0, 4)])
     objects = [bed_at(6.5, 2.0), chair, trash]
-    return Scene(name="corridor", rooms=[room], walls=_walls_around(0, 0, 8, 4), objects=objects)
+    return Scene(name="corridor", rooms=[room], walls=walls_around(0, 0, 8, 4), objects=objects)
 
 
 def walled_scene(second_bed: bool = False) -> Scene:
@@ -73,7 +41,7 @@ def walled_scene(second_bed: bool = False) -> Scene:
         Room(id=2, room_type="office", polygon_xy=[(4, 0), (8, 0), (8, 4), (4, 4)]),
     ]
     walls = [
-        *_walls_around(0, 0, 8, 4),
+        *walls_around(0, 0, 8, 4),
         Wall(start_xy=(4, -T / 2), end_xy=(4, 0.5), thickness_m=T),
         Wall(start_xy=(4, 1.4), end_xy=(4, 4 + T / 2), thickness_m=T),
     ]

@@ -5,41 +5,9 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import pytest
+from scene_helpers import T, box, walls_around
 
-from sage.services.sim.scene import Door, ObjectPose, Part, Room, Scene, SceneObject, Wall
-
-T = 0.1  # wall thickness
-
-
-def _walls_around(x0: float, y0: float, x1: float, y1: float) -> list[Wall]:
-    h = T / 2
-    return [
-        Wall(start_xy=(x0 - h, y0), end_xy=(x1 + h, y0), thickness_m=T),
-        Wall(start_xy=(x0 - h, y1), end_xy=(x1 + h, y1), thickness_m=T),
-        Wall(start_xy=(x0, y0 - h), end_xy=(x0, y1 + h), thickness_m=T),
-        Wall(start_xy=(x1, y0 - h), end_xy=(x1, y1 + h), thickness_m=T),
-    ]
-
-
-def box(
-    object_id: int,
-    x: float,
-    y: float,
-    size: tuple[float, float, float],
-    category: str = "cabinet",
-    yaw: float = 0.0,
-    z: float = 0.0,
-) -> SceneObject:
-    """A one-part box object standing at (x, y)."""
-    return SceneObject(
-        id=object_id,
-        category=category,
-        color_name="red",
-        color_rgb=(0.8, 0.1, 0.1),
-        pose=ObjectPose(x_m=x, y_m=y, z_m=z, yaw_rad=yaw),
-        parts=[Part(shape="box", size_m=size)],
-    )
-
+from sage.services.sim.scene import Door, Room, Scene, SceneObject, Wall
 
 SceneFactory = Callable[..., Scene]
 
@@ -53,7 +21,7 @@ def room_scene() -> SceneFactory:
             id=1, room_type="living room", polygon_xy=[(0, 0), (width, 0), (width, height), (0, height)]
         )
         return Scene(
-            name="room", rooms=[room], walls=_walls_around(0, 0, width, height), objects=list(objects)
+            name="room", rooms=[room], walls=walls_around(0, 0, width, height), objects=list(objects)
         )
 
     return build
@@ -68,7 +36,7 @@ def two_rooms() -> SceneFactory:
             Room(id=1, room_type="bedroom", polygon_xy=[(0, 0), (4, 0), (4, 4), (0, 4)]),
             Room(id=2, room_type="office", polygon_xy=[(4, 0), (8, 0), (8, 4), (4, 4)]),
         ]
-        walls = _walls_around(0, 0, 8, 4)
+        walls = walls_around(0, 0, 8, 4)
         doors = []
         if door:
             walls += [
