@@ -18,11 +18,12 @@ import numpy as np
 from PIL import Image
 
 from sage.common.arrays import check_array
+from sage.common.geometry.rgbd import DEPTH_UNITS_PER_M, depth_metres
 from sage.common.schemas import CompressedRGBDFrame, RGBDFrame, SimTruthMsg
 
 DepthCodec = Literal["zlib", "png"]
 RgbCodec = Literal["png", "jpeg", "raw"]
-DEPTH_UNIT_M = 0.001
+DEPTH_UNIT_M = 1.0 / DEPTH_UNITS_PER_M
 MAX_DEPTH_M = 65535 * DEPTH_UNIT_M
 
 
@@ -94,7 +95,7 @@ def decode_depth(data: bytes, codec: DepthCodec, width: int, height: int) -> np.
         millimetres = _read_image(data, width, height, mode_16bit=True)
     else:
         raise ValueError(f"unknown depth codec {codec!r}; use zlib or png")
-    return (millimetres.astype(np.float32) * np.float32(DEPTH_UNIT_M)).astype(np.float32)
+    return depth_metres(millimetres)
 
 
 def encode_rgb(rgb: np.ndarray, codec: RgbCodec = "png", jpeg_quality: int = 90) -> bytes:

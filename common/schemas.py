@@ -14,6 +14,9 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from sage.common.arrays import ArraySpec
+from sage.common.geometry.camera import pinhole_from_hfov
+from sage.common.geometry.frames import check_rigid
+from sage.common.geometry.rgbd import check_rgbd
 from sage.common.sim_truth import SimTruth
 
 MAX_PROMPT_CHARS = 256
@@ -84,9 +87,8 @@ class CameraIntrinsics(Message):
 
     @classmethod
     def from_hfov(cls, width: int, height: int, hfov_deg: float) -> CameraIntrinsics:
-        """Square pixels, principal point at the image centre."""
-        f = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
-        return cls(width=width, height=height, fx=f, fy=f, cx=width / 2.0, cy=height / 2.0)
+        """Square pixels, principal point at the image centre (:func:`pinhole_from_hfov`)."""
+        return cls.from_K(pinhole_from_hfov(width, height, hfov_deg), width, height)
 
 
 class Pose(Message):
@@ -122,13 +124,9 @@ class Pose(Message):
 
     @classmethod
     def from_matrix(cls, T: np.ndarray) -> Pose:
-        """From a 4x4 rigid transform (rotation part must be orthonormal)."""
-        T = np.asarray(T, dtype=np.float64)
-        if T.shape != (4, 4) or not np.isfinite(T).all():
-            raise ValueError(f"pose matrix must be a finite 4x4 array, got shape {T.shape}")
+        """From a 4x4 rigid transform (:func:`check_rigid`: a reflection has no quaternion)."""
+        T = check_rigid(np.asarray(T, dtype=np.float64), "pose matrix")
         r = T[:3, :3]
-        if not np.allclose(r @ r.T, np.eye(3), atol=1e-5):
-            raise ValueError("pose matrix rotation is not orthonormal")
         tr = np.trace(r)
         if tr > 0:
             s = math.sqrt(tr + 1.0) * 2
@@ -172,7 +170,8 @@ class RGBDFrame(Message):
     """One colour + depth frame with the camera pose in the map frame.
 
     Depth may hold NaN or infinity (real sensors do); consumers treat those, zero and values beyond
-    their range as invalid.
+    their range as no return. Negative depth, a mismatched image or truth size are refused here, by the
+    same rule the cores apply (:func:`check_rgbd`).
     """
 
     SCHEMA = "sage.RGBDFrame"
@@ -185,16 +184,13 @@ class RGBDFrame(Message):
 
     @model_validator(mode="after")
     def _consistent(self) -> RGBDFrame:
+        """The cores' frame rule (:func:`check_rgbd`), so a frame that decodes is one they accept."""
+        truth_ids = None if self.truth is None else self.truth.instance_ids
+        check_rgbd(self.rgb, self.depth, self.intrinsics.K, self.camera_pose.to_matrix(), truth_ids)
         h, w = self.depth.shape
-        if self.rgb.shape[:2] != (h, w):
-            raise ValueError(f"rgb is {self.rgb.shape[1]}x{self.rgb.shape[0]} but depth is {w}x{h}")
         if (self.intrinsics.width, self.intrinsics.height) != (w, h):
             raise ValueError(
                 f"intrinsics are for {self.intrinsics.width}x{self.intrinsics.height} but the image is {w}x{h}"
-            )
-        if self.truth is not None and self.truth.instance_ids.shape != (h, w):
-            raise ValueError(
-                f"truth.instance_ids has shape {self.truth.instance_ids.shape}, expected {(h, w)}"
             )
         return self
 

@@ -4,6 +4,12 @@ A service is configured (session, transport, metrics endpoint, the adapter's dec
 (liveliness token, loops started), deactivated (loops stopped, token withdrawn) and cleaned up
 (everything undeclared, session closed), like a Nav2 lifecycle node. ``run()`` drives the whole cycle
 and turns SIGINT and SIGTERM into a clean shutdown.
+
+An adapter declares its ports by name through :attr:`Service.ports`, with keys and message types from
+the ``manifest.yaml`` beside it (:mod:`sage.common.ports`). The runtime itself declares what every
+service has and no manifest lists: the health queryable ``health/<service>/<instance>`` (``sage.Empty``
+to ``sage.ServiceHealth``, what ``sage ping`` asks) and the liveliness token
+``alive/<service>/<instance>``.
 """
 
 from __future__ import annotations
@@ -18,7 +24,9 @@ from typing import ClassVar, Generic, TypeVar
 import zenoh
 
 from sage.common.config import ServiceSettings
+from sage.common.manifest import Manifest, load_manifest
 from sage.common.metrics import ServiceMetrics
+from sage.common.ports import Ports
 from sage.common.schemas import Empty, ServiceHealth
 from sage.common.transport import Transport, open_session
 
@@ -96,6 +104,7 @@ class Service(Generic[C]):
         self.state = "unconfigured"
         self.session: zenoh.Session | None = None
         self._transport: Transport | None = None
+        self._ports: Ports | None = None
         self._loops: list[RateLoop] = []
         self._token: zenoh.LivelinessToken | None = None
         self._started = time.monotonic()
@@ -107,6 +116,24 @@ class Service(Generic[C]):
         if self._transport is None:
             raise RuntimeError(f"{self.name} is not configured")
         return self._transport
+
+    @classmethod
+    def manifest(cls) -> Manifest:
+        """The manifest shipped beside the adapter that names this service (a subclass keeps it)."""
+        owner = next(c for c in cls.__mro__ if "name" in vars(c))
+        manifest = load_manifest(owner.__module__.rpartition(".")[0])
+        if manifest.service != cls.name:
+            raise ValueError(
+                f"the manifest beside {owner.__qualname__} is {manifest.service!r}'s, not {cls.name!r}'s"
+            )
+        return manifest
+
+    @property
+    def ports(self) -> Ports:
+        """This service's ports by manifest name, on its transport (available once configuring)."""
+        if self._ports is None:
+            self._ports = Ports(self.transport, self.manifest())
+        return self._ports
 
     # -- hooks -----------------------------------------------------------------------------------------
     def on_configure(self) -> None:
@@ -155,6 +182,7 @@ class Service(Generic[C]):
         self.state = "inactive"
 
     def cleanup(self) -> None:
+        self._ports = None
         if self._transport is not None:
             self._transport.close()
             self._transport = None

@@ -94,18 +94,18 @@ def gather(scenes: int, views: int, seed: int, similar_cosine: float) -> Samples
     from tqdm import tqdm
 
     from sage.common.text_encoder import shared_text_encoder
+    from sage.scenes.generator import generate_scene
     from sage.services.detector.config import DetectorConfig
-    from sage.services.detector.core import DetectorCore, make_detector_backend
+    from sage.services.detector.core import DETECTOR_BACKENDS, DetectorCore
     from sage.services.scorer.config import ScorerConfig
-    from sage.services.scorer.core import ScorerCore, make_scorer_backend
+    from sage.services.scorer.core import SCORER_BACKENDS, ScorerCore
     from sage.services.sim.config import SimConfig
     from sage.services.sim.core import SimCore
-    from sage.services.sim.generator import generate_scene
 
     encoder = shared_text_encoder()
     scorer_config, detector_config = ScorerConfig(), DetectorConfig()
-    scorer = ScorerCore(scorer_config, make_scorer_backend(scorer_config))
-    detector = DetectorCore(detector_config, make_detector_backend(detector_config))
+    scorer = ScorerCore(scorer_config, SCORER_BACKENDS.build(scorer_config))
+    detector = DetectorCore(detector_config, DETECTOR_BACKENDS.build(detector_config))
     rng = np.random.default_rng(seed)
     samples = Samples()
     seq = 0

@@ -32,7 +32,7 @@ Start with `sage up` (a local stack on the built-in simulator) and `sage ping`.
 COMMAND_MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "sim": (
         "the built-in simulator: generate, draw and import scenes",
-        ("sage.services.sim.cli", "sage.services.sim.importers.cli"),
+        ("sage.scenes.cli", "sage.scenes.importers.cli"),
     ),
     "perception": ("perception sensor models: calibration report", ("sage.calibrate",)),
     "eval": ("evaluation: episodes, baselines, the thesis experiments, reports", ("sage.evaluation.cli",)),

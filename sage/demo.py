@@ -19,20 +19,20 @@ from typing import Any
 
 from sage.common.config import ZenohConfig
 from sage.common.errors import RpcError
+from sage.common.scene import MeshData, Scene, save_scene
 from sage.common.schemas import Empty, ImageSet, PoseStamped, SearchRequest, SearchStatus
 from sage.common.transport import Transport, free_tcp_port, open_session
 from sage.evaluation.judge import QueryJudgement, judge
 from sage.launcher import start_stack
+from sage.scenes.drawing import save_top_down
+from sage.scenes.generator import generate_scene
 from sage.search_client import SearchClient, progress_line
-from sage.services.coordinator.adapter import CoordinatorServiceConfig
+from sage.services.coordinator.config import CoordinatorConfig
 from sage.services.detector.config import DetectorConfig
-from sage.services.memory.adapter import MemoryServiceConfig
+from sage.services.memory.config import MemoryConfig
 from sage.services.scorer.config import ScorerConfig
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore
-from sage.services.sim.generator import generate_scene
-from sage.services.sim.scene import MeshData, Scene, save_scene
-from sage.services.sim.show import save_top_down
 from sage.stack import load_scene_dir
 
 log = logging.getLogger(__name__)
@@ -79,8 +79,8 @@ def time_scale_env(time_scale: float) -> dict[str, str]:
     defaults = {
         "SAGE_SCORER__RATE_HZ": ScorerConfig().rate_hz,
         "SAGE_DETECTOR__RATE_HZ": DetectorConfig().rate_hz,
-        "SAGE_MEMORY__INTEGRATE_RATE_HZ": MemoryServiceConfig().integrate_rate_hz,
-        "SAGE_COORDINATOR__TICK_RATE_HZ": CoordinatorServiceConfig().tick_rate_hz,
+        "SAGE_MEMORY__INTEGRATE_RATE_HZ": MemoryConfig().integrate_rate_hz,
+        "SAGE_COORDINATOR__COORDINATOR__TICK_RATE_HZ": CoordinatorConfig().tick_rate_hz,
     }
     env = {name: str(rate * time_scale) for name, rate in defaults.items()}
     env["SAGE_SIM__TIME_SCALE"] = str(time_scale)

@@ -18,6 +18,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from sage.common.config import load_config
+from sage.services.coordinator.config import CoordinatorServiceConfig
+from sage.shared_quantities import check_shared_quantities
+
 log = logging.getLogger(__name__)
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
@@ -91,7 +95,15 @@ def start_stack(
     log_dir: Path | None = None,
     extra_env: dict[str, str] | None = None,
 ) -> ProcessGroup:
-    """Start the router, then each service; returns the group (call ``stop`` on it)."""
+    """Start the router, then each service; returns the group (call ``stop`` on it).
+
+    Before anything starts, the quantities that simulator and coordinator both configure must agree
+    (:mod:`sage.shared_quantities`), read from the configs the two processes will load.
+    """
+    files = {name: config_file(config_dir, name) for name in services}
+    envs = {name: service_env(router, robot_id, name, extra_env) for name in services}
+    if "sim" in services and "coordinator" in services:
+        check_stack_configs(files, envs)
     group = ProcessGroup()
     if log_dir is not None:
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -101,8 +113,23 @@ def start_stack(
     group.start("router", ["run", "router"], env, log_dir)
     wait_for_endpoint(router, group)
     for name in services:
-        args = ["run", name]
-        if config_dir is not None and (config_dir / f"{name}.yaml").is_file():
-            args += ["--config", str(config_dir / f"{name}.yaml")]
-        group.start(name, args, service_env(router, robot_id, name, extra_env), log_dir)
+        args = ["run", name] + (["--config", str(files[name])] if files[name] else [])
+        group.start(name, args, envs[name], log_dir)
     return group
+
+
+def config_file(config_dir: Path | None, name: str) -> Path | None:
+    """``config_dir/NAME.yaml`` when it exists: the ``--config`` the service is started with."""
+    path = config_dir / f"{name}.yaml" if config_dir is not None else None
+    return path if path is not None and path.is_file() else None
+
+
+def check_stack_configs(files: dict[str, Path | None], envs: dict[str, dict[str, str]]) -> None:
+    """Load the sim's and the coordinator's effective configs as their processes will and compare them."""
+    from sage.services.sim.adapter import SimServiceConfig  # loads Open3D: only when a stack starts
+
+    sim = load_config(SimServiceConfig, "sim", files["sim"], environ=envs["sim"])
+    coordinator = load_config(
+        CoordinatorServiceConfig, "coordinator", files["coordinator"], environ=envs["coordinator"]
+    )
+    check_shared_quantities(sim.sim, coordinator.coordinator)

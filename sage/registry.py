@@ -7,7 +7,7 @@ from typing import Any
 
 SERVICES: dict[str, str] = {
     "router": "sage.services.router.adapter:RouterService",
-    "sim": "sage.services.sim.adapter:SimService",
+    "sim": "sage.scenes.service:SeededSimService",
     "scorer": "sage.services.scorer.adapter:ScorerService",
     "detector": "sage.services.detector.adapter:DetectorService",
     "memory": "sage.services.memory.adapter:MemoryService",

@@ -1,52 +1,69 @@
 """The synchronous runner: every core in one process, stepped deterministically on sim time.
 
-This is DESIGN.md rule 2(b): the same cores the services run, called at the same rates, but in a fixed
-order on sim time, so an evaluation is repeatable (same seed, same numbers) and as fast as the CPU
-allows. Per step of ``dt_s``: the base moves; the camera renders at its rate; the scorer, detector and
-memory take the newest frame at theirs; the coordinator receives pose, map, similarities, detections
-and memory nodes, ticks its behavior tree, and its commands are carried out on the sim.
+This is DESIGN.md rule 2(b): the same cores the services run, called at the rates the services' own
+configs give (:func:`stage_rates`), but in a fixed order on sim time, so an evaluation is repeatable
+(same seed, same numbers) and as fast as the CPU allows. Per step of ``step_s``: the base moves; the
+camera renders at its rate; the scorer, detector and memory take the newest frame at theirs; the
+coordinator receives pose, map, similarities, detections and memory nodes, ticks its behavior tree, and
+its commands go through the same :func:`~sage.services.coordinator.ports.dispatch` as in the Zenoh
+adapter, to this runner's :class:`~sage.services.coordinator.ports.WorldPort` methods. Detection nodes and
+memory answers travel as the very messages the detector and memory services publish, converted by the
+coordinator's own ``*_from_wire`` functions; a query's path length is the coordinator's
+:class:`~sage.services.coordinator.core.TaskRecord`, from the motion navigation reports, as in process mode.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydantic import Field
 
-from sage.common.config import StrictModel
+from sage.common.schemas import Header
 from sage.services.coordinator.commands import (
     CancelCommand,
     CaptureCommand,
-    Command,
     GotoCommand,
     MemoryQueryCommand,
     PublishPromptCommand,
     SpinCommand,
 )
-from sage.services.coordinator.core import TaskStatus
+from sage.services.coordinator.core import TaskRecord, TaskStatus
+from sage.services.coordinator.observations import (
+    SimilarityObservation,
+    detections_from_wire,
+    memory_nodes_from_wire,
+)
+from sage.services.coordinator.ports import dispatch
+from sage.services.detector.messages import nodes_message
+from sage.services.memory.results import reply_message
 from sage.services.sim.clock import SimTimer
 from sage.services.sim.core import RGBDObservation
-from sage.stack import Cores
+from sage.services.sim.navigation import ActionStatus
+from sage.stack import Cores, StackConfig
 
 log = logging.getLogger(__name__)
 
 Pose2D = tuple[float, float, float]
 
+STEP_S = 0.1
+"""Sim time per runner step: the base's motion and every stage's clock advance by this much."""
 
-class RatesConfig(StrictModel):
-    """Sim-time rates of each stage (the services' defaults: DESIGN.md section 2)."""
+RUNNER_ROBOT_ID = "runner"
+"""Robot id in the headers of the messages the runner builds (they never leave the process)."""
 
-    step_s: float = Field(default=0.1, gt=0.0, le=1.0, description="sim time per runner step")
-    camera_hz: float = Field(default=10.0, gt=0.0)
-    scorer_hz: float = Field(default=10.0, gt=0.0)
-    detector_hz: float = Field(default=3.5, gt=0.0)
-    memory_hz: float = Field(default=2.0, gt=0.0, description="frames offered to the memory's keyframe gate")
-    map_hz: float = Field(default=2.0, gt=0.0)
-    coordinator_hz: float = Field(default=5.0, gt=0.0)
+
+def stage_rates(config: StackConfig) -> dict[str, float]:
+    """Sim-time rate of each stage, from the services' own configs: what each service would run at."""
+    return {
+        "camera": config.sim.camera.rate_hz,
+        "scorer": config.scorer.rate_hz,
+        "detector": config.detector.rate_hz,
+        "memory": config.memory.integrate_rate_hz,
+        "map": config.sim.mapping.publish_rate_hz,
+        "coordinator": config.coordinator.tick_rate_hz,
+    }
 
 
 @dataclass
@@ -55,6 +72,7 @@ class QueryRun:
 
     prompt: str
     status: TaskStatus
+    record: TaskRecord
     start_pose: Pose2D
     final_pose: Pose2D
     path_length_m: float
@@ -68,14 +86,23 @@ class QueryRun:
 
 
 class SyncRunner:
-    """Drives :class:`~sage.stack.Cores` on sim time; memory persists across :meth:`run_query` calls."""
+    """Drives :class:`~sage.stack.Cores` on sim time; memory persists across :meth:`run_query` calls.
 
-    def __init__(self, cores: Cores, rates: RatesConfig | None = None) -> None:
+    The runner is the synchronous :class:`~sage.services.coordinator.ports.WorldPort`: goto, spin and
+    cancel act on the simulator core, whose action statuses are polled every step and reported back
+    (a cancelled action at once, with the path it drove); memory queries are answered in place.
+    """
+
+    def __init__(self, cores: Cores, step_s: float = STEP_S) -> None:
+        if not 0.0 < step_s <= 1.0:
+            raise ValueError(f"step_s must be in (0, 1] s, got {step_s}")
         self.cores = cores
-        self.rates = rates or RatesConfig()
+        self.rates = stage_rates(cores.config)
+        self.step_s = step_s
         self._prompts: tuple[str, ...] = ()
-        self._task_id = ""
         self._actions: dict[str, int] = {}
+        self._captures: list[CaptureCommand] = []
+        self._now_s = 0.0
         self._queries = 0
 
     def run_query(
@@ -86,136 +113,135 @@ class SyncRunner:
         on_step: Callable[[float, TaskStatus], None] | None = None,
     ) -> QueryRun:
         """Search for ``prompt`` until the coordinator ends the task (found, not found or timeout)."""
-        c, r = self.cores, self.rates
+        c = self.cores
         self._queries += 1
-        self._task_id = f"q{self._queries}"
+        task_id = f"q{self._queries}"
         self._actions.clear()
+        self._captures = []
         start_s = c.sim.time_s
-        start_path = c.sim.path_length_m
         start_pose = c.sim.base_pose()
-        clocks = {
-            n: SimTimer(getattr(r, n))
-            for n in ("camera_hz", "scorer_hz", "detector_hz", "memory_hz", "map_hz", "coordinator_hz")
-        }
+        clocks = {name: SimTimer(rate) for name, rate in self.rates.items()}
         for clock in clocks.values():
             clock.next_s = start_s
         trajectory_start = len(c.sim.trajectory) - 1
-        c.coordinator.start_task(self._task_id, prompt, zero_shot_prompt, time_limit_s, now_s=start_s)
+        c.coordinator.start_task(task_id, prompt, zero_shot_prompt, time_limit_s, now_s=start_s)
         self._prompts = (prompt,) if zero_shot_prompt is None else (prompt, zero_shot_prompt)
-        captures: list[CaptureCommand] = []
         frame: RGBDObservation | None = None
         detector_frames = keyframes = frames = 0
         visible: dict[int, int] = {}
         # hard stop well past the coordinator's own limit, in case a task never ends
         deadline_s = start_s + time_limit_s + 60.0
         while c.sim.time_s < deadline_s:
-            now = c.sim.time_s
+            now = self._now_s = c.sim.time_s
             x, y, yaw = c.sim.base_pose()
             c.coordinator.on_pose(x, y, yaw, now)
-            if clocks["map_hz"].due(now):
+            if clocks["map"].due(now):
                 occ = c.sim.occupancy()
                 c.coordinator.on_occupancy(occ.grid, occ.resolution_m, occ.origin_xy)
-            if clocks["camera_hz"].due(now):
+            if clocks["camera"].due(now):
                 frame = c.sim.render_rgbd()
                 frames += 1
                 _record_visibility(visible, frame.instance_ids)
             if frame is not None:
-                cam = _camera_xy_yaw(frame.T_map_cam)
-                if clocks["scorer_hz"].due(now):
+                if clocks["scorer"].due(now):
                     values = c.scorer.score(frame.rgb, list(self._prompts), frame.truth())
-                    c.coordinator.on_similarity(values, *cam, stamp_s=frame.stamp_s, prompts=self._prompts)
-                if clocks["detector_hz"].due(now):
+                    c.coordinator.on_similarity(
+                        SimilarityObservation(values, frame.T_map_cam, frame.stamp_s, self._prompts)
+                    )
+                if clocks["detector"].due(now):
                     result = c.detector.detect(
-                        frame.rgb,
-                        frame.depth,
-                        frame.K,
-                        frame.T_map_cam,
-                        prompt,
-                        frame.truth(),
-                        seq=frames,
+                        frame.rgb, frame.depth, frame.K, frame.T_map_cam, prompt, frame.truth(), seq=frames
                     )
                     detector_frames += 1
-                    nodes = [(n.instance_id, n.centroid, n.confidence) for n in result.nodes]
-                    c.coordinator.on_detections(nodes, frame.stamp_s)
-                if clocks["memory_hz"].due(now):
+                    header = Header(robot_id=RUNNER_ROBOT_ID, stamp_s=frame.stamp_s, seq=detector_frames)
+                    message = nodes_message(
+                        result, header, c.coordinator.status().task_id or "", prompt, frames
+                    )
+                    c.coordinator.on_detections(detections_from_wire(message), frame.stamp_s)
+                if clocks["memory"].due(now):
                     keyframes += int(
                         c.memory.integrate(
                             frame.rgb, frame.depth, frame.K, frame.T_map_cam, frame.stamp_s, frame.truth()
                         ).accepted
                     )
-            self._poll_actions(now)
-            if clocks["coordinator_hz"].due(now):
-                for command in c.coordinator.tick(now):
-                    capture = self._execute(command, now)
-                    if capture is not None:
-                        captures.append(capture)
+            self._poll_actions()
+            if clocks["coordinator"].due(now):
+                dispatch(c.coordinator.tick(now), self)
             status = c.coordinator.status()
             if on_step is not None:
                 on_step(now, status)
             if status.done:
                 break
-            c.sim.step(r.step_s)
+            c.sim.step(self.step_s)
         else:
             c.coordinator.cancel_task(c.sim.time_s, "runner deadline")
+            dispatch(c.coordinator.tick(c.sim.time_s), self)
             status = c.coordinator.status()
-        self._cancel_all()
+        self._cancel_leftovers()
+        record = c.coordinator.record()
+        assert record is not None and record.settled, "every action reports at once in the runner"
         final = c.sim.render_rgbd()
         return QueryRun(
             prompt=prompt,
             status=status,
+            record=record,
             start_pose=start_pose,
             final_pose=c.sim.base_pose(),
-            path_length_m=c.sim.path_length_m - start_path,
+            path_length_m=record.path_length_m,
             sim_time_s=c.sim.time_s - start_s,
             trajectory=c.sim.trajectory[trajectory_start:],
             final_frame=final,
-            captures=captures,
+            captures=self._captures,
             detector_frames=detector_frames,
             keyframes=keyframes,
             max_visible_px=visible,
         )
 
-    def _execute(self, command: Command, now_s: float) -> CaptureCommand | None:
-        c = self.cores
-        if isinstance(command, GotoCommand):
-            self._actions[command.action_id] = c.sim.goto(command.x_m, command.y_m, command.yaw_rad)
-        elif isinstance(command, SpinCommand):
-            self._actions[command.action_id] = c.sim.spin(command.angle_rad)
-        elif isinstance(command, CancelCommand):
-            sim_id = self._actions.pop(command.action_id, None)
-            if sim_id is not None:
-                c.sim.cancel(sim_id)
-        elif isinstance(command, MemoryQueryCommand):
-            result = c.memory.query(command.prompt, command.top_k)
-            nodes = [(n.id, np.asarray(n.position), n.score) for n in result.nodes]
-            c.coordinator.on_memory_nodes(nodes, now_s)
-        elif isinstance(command, PublishPromptCommand):
-            self._prompts = (
-                (command.prompt,)
-                if command.zero_shot_prompt is None
-                else (command.prompt, command.zero_shot_prompt)
-            )
-        elif isinstance(command, CaptureCommand):
-            return command
-        return None
+    # -- the world port (sage.services.coordinator.ports.WorldPort) ------------------------------------
+    def goto(self, command: GotoCommand) -> None:
+        self._actions[command.action_id] = self.cores.sim.goto(
+            command.x_m, command.y_m, command.yaw_rad, command.nav_timeout_s
+        )
 
-    def _poll_actions(self, now_s: float) -> None:
+    def spin(self, command: SpinCommand) -> None:
+        self._actions[command.action_id] = self.cores.sim.spin(command.angle_rad, command.nav_timeout_s)
+
+    def cancel(self, command: CancelCommand) -> None:
+        sim_id = self._actions.pop(command.action_id, None)
+        if sim_id is not None:
+            self._report(command.action_id, self.cores.sim.cancel(sim_id))
+
+    def query_memory(self, command: MemoryQueryCommand) -> None:
+        reply = reply_message(self.cores.memory.query(command.prompt, command.top_k), False, 0.0)
+        self.cores.coordinator.on_memory_nodes(memory_nodes_from_wire(reply), self._now_s)
+
+    def publish_prompt(self, command: PublishPromptCommand) -> None:
+        self._prompts = (
+            (command.prompt,)
+            if command.zero_shot_prompt is None
+            else (command.prompt, command.zero_shot_prompt)
+        )
+
+    def capture(self, command: CaptureCommand) -> None:
+        self._captures.append(command)
+
+    # -- actions ---------------------------------------------------------------------------------------
+    def _report(self, action_id: str, status: ActionStatus) -> None:
+        assert status.state != "running", "only ended actions are reported"
+        self.cores.coordinator.on_action_result(action_id, status.state, status.reason, status.path_length_m)
+
+    def _poll_actions(self) -> None:
         for action_id, sim_id in list(self._actions.items()):
             status = self.cores.sim.action_status(sim_id)
             if status.state != "running":
                 del self._actions[action_id]
-                self.cores.coordinator.on_action_result(action_id, status.state, status.reason)
+                self._report(action_id, status)
 
-    def _cancel_all(self) -> None:
-        for sim_id in self._actions.values():
-            self.cores.sim.cancel(sim_id)
+    def _cancel_leftovers(self) -> None:
+        """Stop whatever still runs after the task ended (the core cancels its own actions first)."""
+        for action_id, sim_id in list(self._actions.items()):
+            self._report(action_id, self.cores.sim.cancel(sim_id))
         self._actions.clear()
-
-
-def _camera_xy_yaw(T_map_cam: np.ndarray) -> tuple[float, float, float]:
-    """Camera position and heading on the floor plane (optical z axis projected)."""
-    forward = T_map_cam[:3, 2]
-    return float(T_map_cam[0, 3]), float(T_map_cam[1, 3]), math.atan2(float(forward[1]), float(forward[0]))
 
 
 def _record_visibility(best: dict[int, int], instance_ids: np.ndarray) -> None:

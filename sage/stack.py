@@ -9,22 +9,23 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from sage.common.config import StrictModel
+from sage.common.scene import MeshData, Scene, load_meshes, load_scene, mesh_files
 from sage.common.text_encoder import shared_text_encoder
 from sage.services.coordinator.config import CoordinatorConfig
 from sage.services.coordinator.core import CoordinatorCore
 from sage.services.detector.config import DetectorConfig
-from sage.services.detector.core import DetectorCore, make_detector_backend
+from sage.services.detector.core import DETECTOR_BACKENDS, DetectorCore
 from sage.services.memory.config import MemoryConfig
 from sage.services.memory.core import MemoryCore
-from sage.services.memory.embedding import build_backend
+from sage.services.memory.embedding import MEMORY_BACKENDS
 from sage.services.scorer.config import ScorerConfig
-from sage.services.scorer.core import ScorerCore, make_scorer_backend
+from sage.services.scorer.core import SCORER_BACKENDS, ScorerCore
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore
-from sage.services.sim.scene import MeshData, Scene, load_meshes, load_scene, mesh_files
+from sage.shared_quantities import check_shared_quantities
 
 
 class StackConfig(StrictModel):
@@ -36,9 +37,18 @@ class StackConfig(StrictModel):
     memory: MemoryConfig = Field(default_factory=MemoryConfig)
     coordinator: CoordinatorConfig = Field(default_factory=CoordinatorConfig)
 
+    @model_validator(mode="after")
+    def _shared_quantities_agree(self) -> StackConfig:
+        """Camera HFOV and base radius, configured in sim and coordinator alike, must be the same."""
+        check_shared_quantities(self.sim, self.coordinator)
+        return self
+
 
 @dataclass
 class Cores:
+    """The five cores of one robot's stack and the config they were built from."""
+
+    config: StackConfig
     sim: SimCore
     scorer: ScorerCore
     detector: DetectorCore
@@ -58,9 +68,10 @@ def build_cores(
 ) -> Cores:
     text = shared_text_encoder()
     return Cores(
+        config=config,
         sim=SimCore(scene, config.sim, seed, meshes or None),
-        scorer=ScorerCore(config.scorer, make_scorer_backend(config.scorer)),
-        detector=DetectorCore(config.detector, make_detector_backend(config.detector)),
-        memory=MemoryCore(config.memory, build_backend(config.memory, text), text),
+        scorer=ScorerCore(config.scorer, SCORER_BACKENDS.build(config.scorer)),
+        detector=DetectorCore(config.detector, DETECTOR_BACKENDS.build(config.detector)),
+        memory=MemoryCore(config.memory, MEMORY_BACKENDS.build(config.memory, text), text),
         coordinator=CoordinatorCore(config.coordinator),
     )

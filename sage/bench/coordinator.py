@@ -28,6 +28,8 @@ import numpy as np
 
 from sage.services.coordinator.config import CoordinatorConfig
 from sage.services.coordinator.core import CoordinatorCore
+from sage.services.coordinator.nodes import memory_node
+from sage.services.coordinator.observations import DetectionObservation, SimilarityObservation
 
 _RESOLUTION_M = 0.05
 _ROOM_M = 5.0
@@ -134,16 +136,18 @@ def _run(args: argparse.Namespace, pinned_cpu: int | None) -> dict[str, Any]:
         c0 = time.thread_time()
         t0 = time.perf_counter()
         core.on_pose(x, y, yaw, now)
-        core.on_similarity(rng.uniform(0.2, 0.45, size=2), x, y, yaw, now)
+        core.on_similarity(SimilarityObservation.facing(rng.uniform(0.2, 0.45, size=2), x, y, yaw, now))
         if i % 3 == 0:
             dets = [
-                (k, (x + 2.0 * math.cos(yaw + d), y + 2.0 * math.sin(yaw + d), 0.5), 0.4)
+                DetectionObservation(k, (x + 2.0 * math.cos(yaw + d), y + 2.0 * math.sin(yaw + d), 0.5), 0.4)
                 for k, d in enumerate((-0.2, 0.3))
             ]
             core.on_detections(dets, now)
         if i % 20 == 0:
             mem = [
-                (k, (rng.uniform(0, args.size_m), rng.uniform(0, args.size_m), 0.5), rng.uniform(0, 1))
+                memory_node(
+                    k, (rng.uniform(0, args.size_m), rng.uniform(0, args.size_m), 0.5), rng.uniform(0, 1)
+                )
                 for k in range(10)
             ]
             core.on_memory_nodes(mem, now)
@@ -162,7 +166,7 @@ def _run(args: argparse.Namespace, pinned_cpu: int | None) -> dict[str, Any]:
     occupancy, geometry = world.occupancy, world.geometry
     value_caster = world.caster(world.config.value_map.max_range_m)
     exploration_caster = world.caster(world.config.exploration_map.max_range_m)
-    hfov = math.radians(world.config.exploration_map.hfov_deg)
+    hfov = world.exploration.hfov_rad
     cast_box = exploration_caster.cast(
         occupancy, geometry, x, y, yaw, hfov, world.config.exploration_map.max_range_m
     ).bounding_box()

@@ -33,7 +33,7 @@ import numpy as np
 
 from sage.services.memory.config import THESIS_VOXEL_SIZE_M, MemoryConfig
 from sage.services.memory.core import MemoryCore
-from sage.services.memory.embedding import build_backend
+from sage.services.memory.embedding import MEMORY_BACKENDS
 from sage.services.memory.snapshot import MemoryState
 
 THESIS_BYTES = 6122e6
@@ -87,9 +87,9 @@ def _rss_bytes() -> int:
 
 def _integrate(scene_seed: int, width: int, height: int, voxel_size_m: float, frames: int) -> dict[str, Any]:
     from sage.common.text_encoder import shared_text_encoder
+    from sage.scenes.generator import generate_scene
     from sage.services.sim.config import CameraConfig, SimConfig
     from sage.services.sim.core import SimCore
-    from sage.services.sim.generator import generate_scene
 
     sim = SimCore(
         generate_scene(scene_seed), SimConfig(camera=CameraConfig(width_px=width, height_px=height)), seed=1
@@ -101,7 +101,7 @@ def _integrate(scene_seed: int, width: int, height: int, voxel_size_m: float, fr
             "keyframe": {"translation_m": 0.0, "rotation_deg": 0.0},
         }
     )
-    core = MemoryCore(config, build_backend(config, text), text)
+    core = MemoryCore(config, MEMORY_BACKENDS.build(config, text), text)
     observations = []
     for _ in range(frames + 1):
         sim.reset()
@@ -125,9 +125,9 @@ def _integrate(scene_seed: int, width: int, height: int, voxel_size_m: float, fr
 
 def _compression(scene_seed: int, width: int, height: int, frames: int) -> dict[str, Any]:
     from sage.common.frame_compression import DepthCodec, RgbCodec, compress_frame, decompress_frame
+    from sage.scenes.generator import generate_scene
     from sage.services.sim.config import CameraConfig, SimConfig
     from sage.services.sim.core import SimCore
-    from sage.services.sim.generator import generate_scene
 
     sim = SimCore(
         generate_scene(scene_seed), SimConfig(camera=CameraConfig(width_px=width, height_px=height)), seed=1
@@ -200,7 +200,7 @@ def _query(blocks: int, queries: int) -> dict[str, Any]:
         {"tsdf": {"voxel_size_m": THESIS_VOXEL_SIZE_M, "block_count": blocks}}
     )
     rss_before = _rss_bytes()
-    core = MemoryCore(config, build_backend(config, text), text)
+    core = MemoryCore(config, MEMORY_BACKENDS.build(config, text), text)
     state = synthetic_state(blocks, THESIS_VOXEL_SIZE_M)
     core.import_state(state)
     del state

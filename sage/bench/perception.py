@@ -221,9 +221,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Median per-frame latency of each backend's core call on the CPU; see the module docstring."""
     from sage.services.detector.config import DetectorConfig
-    from sage.services.detector.core import DetectorCore, make_detector_backend
+    from sage.services.detector.core import DETECTOR_BACKENDS, DetectorCore
     from sage.services.scorer.config import ScorerConfig
-    from sage.services.scorer.core import ScorerCore, make_scorer_backend
+    from sage.services.scorer.core import SCORER_BACKENDS, ScorerCore
 
     repeats = int(args.repeats)
     frame = _bench_frame()
@@ -232,13 +232,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     backends: dict[str, Any] = results["backends"]
 
     scorer_config = ScorerConfig(backend="sim")
-    scorer = ScorerCore(scorer_config, make_scorer_backend(scorer_config))
+    scorer = ScorerCore(scorer_config, SCORER_BACKENDS.build(scorer_config))
     backends["scorer.sim"] = {
         "input": "320x240, 2 prompts",
         **_median_ms(lambda: scorer.score(frame.rgb, prompts, frame.truth), repeats * 10),
     }
     detector_config = DetectorConfig(backend="sim")
-    detector = DetectorCore(detector_config, make_detector_backend(detector_config))
+    detector = DetectorCore(detector_config, DETECTOR_BACKENDS.build(detector_config))
     seqs = iter(range(10**9))
     backends["detector.sim"] = {
         "input": "320x240, with 3D lifting",
@@ -285,7 +285,7 @@ def _bench_yoloe(yaml_name: str, frame: SyntheticFrame, repeats: int) -> dict:
     import torch
 
     from sage.services.detector.config import DetectorConfig, YoloeConfig
-    from sage.services.detector.core import DetectorCore, make_detector_backend
+    from sage.services.detector.core import DETECTOR_BACKENDS, DetectorCore
 
     # ultralytics prints its settings banner and notices on stdout, which must stay pure JSON
     with tempfile.TemporaryDirectory() as folder, contextlib.redirect_stdout(sys.stderr):
@@ -300,11 +300,11 @@ def _bench_yoloe(yaml_name: str, frame: SyntheticFrame, repeats: int) -> dict:
             max_detections=5,
             yoloe=YoloeConfig(random_weights_yaml=yaml_name, text_embeddings_path=embeddings),
         )
-        core = DetectorCore(config, make_detector_backend(config))
+        core = DetectorCore(config, DETECTOR_BACKENDS.build(config))
         timing = _median_ms(
             lambda: core.detect(frame.rgb, frame.depth, frame.K, frame.T_map_cam, "bed", None, 0), repeats
         )
     return {
-        "input": f"imgsz {config.yoloe.imgsz} (320x240 letterboxed to 640x480), 5 detections lifted",
+        "input": f"imgsz {config.yoloe.imgsz_px} (320x240 letterboxed to 640x480), 5 detections lifted",
         **timing,
     }

@@ -41,8 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _sim(scene_seed: int, config: SimConfig, seed: int) -> SimCore:
     """A simulator on a generated home (imported here: Open3D loads slowly, argument parsing should not)."""
+    from sage.scenes.generator import generate_scene
     from sage.services.sim.core import SimCore
-    from sage.services.sim.generator import generate_scene
 
     return SimCore(generate_scene(scene_seed), config, seed=seed)
 
@@ -71,7 +71,7 @@ def _render(scene_seed: int, width: int, height: int, frames: int, threads: int)
 
 
 def _generation(seeds: int) -> dict[str, float]:
-    from sage.services.sim.generator import generate_scene
+    from sage.scenes.generator import generate_scene
 
     times = []
     for seed in range(seeds):

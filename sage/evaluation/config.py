@@ -21,7 +21,7 @@ import yaml
 from pydantic import Field, ValidationError, field_validator, model_validator
 
 from sage.common.config import ConfigError, StrictModel, describe_errors, read_yaml_mapping
-from sage.runner import RatesConfig
+from sage.runner import STEP_S
 from sage.stack import StackConfig
 
 SPLITS: dict[str, tuple[int, ...]] = {
@@ -101,7 +101,12 @@ class EvalConfig(StrictModel):
     query_seed: int = Field(default=42, ge=0, description="seed of the target sampling (thesis: 42)")
     time_limit_s: float = Field(default=300.0, gt=0.0, description="sim-time limit of each query")
     workers: int = Field(default=2, ge=1, le=64, description="parallel worker processes")
-    rates: RatesConfig = Field(default_factory=RatesConfig, description="sim-time rates of the runner")
+    step_s: float = Field(
+        default=STEP_S,
+        gt=0.0,
+        le=1.0,
+        description="sim time per runner step; every stage's rate comes from the stack's service configs",
+    )
     stack: dict[str, Any] = Field(
         default_factory=dict, description="dotted StackConfig overrides applied to every arm"
     )

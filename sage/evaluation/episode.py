@@ -15,10 +15,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from sage.runner import RatesConfig, SyncRunner
+from sage.common.scene import Scene
+from sage.runner import SyncRunner
+from sage.scenes.generator import generate_scene
 from sage.services.sim.core import SimCore
-from sage.services.sim.generator import generate_scene
-from sage.services.sim.scene import Scene
 from sage.stack import StackConfig, build_cores
 
 from .config import ArmConfig
@@ -43,7 +43,7 @@ class EpisodeTask:
     spec: EpisodeSpec
     arm: ArmConfig
     stack: StackConfig
-    rates: RatesConfig
+    step_s: float
     time_limit_s: float
     skip: frozenset[int]
     """Query indexes already recorded: they run again (memory carries over) but are not emitted."""
@@ -59,7 +59,7 @@ class EpisodeTask:
                 },
                 "arm": self.arm.model_dump(mode="json"),
                 "stack": self.stack.model_dump(mode="json"),
-                "rates": self.rates.model_dump(mode="json"),
+                "step_s": self.step_s,
                 "time_limit_s": self.time_limit_s,
                 "skip": sorted(self.skip),
             }
@@ -75,7 +75,7 @@ class EpisodeTask:
             ),
             arm=ArmConfig.model_validate(data["arm"]),
             stack=StackConfig.model_validate(data["stack"]),
-            rates=RatesConfig.model_validate(data["rates"]),
+            step_s=float(data["step_s"]),
             time_limit_s=float(data["time_limit_s"]),
             skip=frozenset(int(q) for q in data["skip"]),
         )
@@ -93,7 +93,7 @@ def run_episode(task: EpisodeTask, emit: Emit) -> None:
 def _run_oracle(task: EpisodeTask, sim: SimCore, emit: Emit) -> None:
     for index, category in enumerate(task.spec.queries):
         wall, cpu = time.perf_counter(), time.process_time()
-        run = run_oracle_query(sim, category, task.time_limit_s, task.rates.step_s)
+        run = run_oracle_query(sim, category, task.time_limit_s, task.step_s)
         verdict = judge_policy_run(sim, category, run)
         if index not in task.skip:
             extra = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu, "stages": {}}
@@ -107,7 +107,7 @@ def _run_sage(task: EpisodeTask, scene: Scene, emit: Emit) -> None:
     clock, detections = StageClock(), DetectionProbe(cores.coordinator)
     install_probes(cores, clock, detections)
     categories = {o.id: o.category for o in scene.objects}
-    runner = SyncRunner(cores, task.rates)
+    runner = SyncRunner(cores, task.step_s)
     for index, category in enumerate(task.spec.queries):
         clock.reset()
         detections.start(cores.sim.time_s)

@@ -24,7 +24,7 @@ from typing import Any
 from tqdm import tqdm
 
 from sage.common.config import ConfigError
-from sage.services.sim.generator import generate_scene
+from sage.scenes.generator import generate_scene
 
 from .config import EvalConfig, expand_arms, stack_config
 from .episode import EpisodeTask, run_episode
@@ -179,7 +179,7 @@ def run_evaluation(
             spec=e,
             arm=arms[e.arm],
             stack=stack_config(config, arms[e.arm]),
-            rates=config.rates,
+            step_s=config.step_s,
             time_limit_s=config.time_limit_s,
             skip=frozenset(i for i, k in enumerate(e.query_keys()) if k in done),
         )

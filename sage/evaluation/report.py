@@ -23,9 +23,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from sage.runner import stage_rates
+from sage.scenes.drawing import top_down_figure
+from sage.scenes.generator import generate_scene
 from sage.services.sim.core import SimCore
-from sage.services.sim.generator import generate_scene
-from sage.services.sim.show import top_down_figure
 from sage.stack import StackConfig
 
 from .config import EvalConfig, expand_arms
@@ -55,12 +56,12 @@ LABEL_TEXT = (
     "method behaves in the built-in simulator, not how BLIP-2, YOLO-E or OpenFusion would perform."
 )
 RATE_OF_STAGE = {
-    "sim.render_rgbd": "camera_hz",
-    "scorer.score": "scorer_hz",
-    "detector.detect": "detector_hz",
-    "memory.integrate": "memory_hz",
-    "coordinator.tick": "coordinator_hz",
-    "coordinator.on_occupancy": "map_hz",
+    "sim.render_rgbd": "camera",
+    "scorer.score": "scorer",
+    "detector.detect": "detector",
+    "memory.integrate": "memory",
+    "coordinator.tick": "coordinator",
+    "coordinator.on_occupancy": "map",
 }
 
 
@@ -85,7 +86,7 @@ def write_report(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict
     lines += _failures(summaries, out)
     detection = _detection(perceiving, out) if perceiving else {}
     lines += detection.pop("lines", [])
-    lines += _latency(config, perceiving, info)
+    lines += _latency(perceiving, info)
     lines += _trajectories(records, info, config, out)
     path = out / REPORT_FILE
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -247,23 +248,22 @@ def _detection(arms: Mapping[str, Sequence[Record]], out: Path) -> dict[str, Any
     return {"lines": lines, "confusion": table, "pr_curves": curves}
 
 
-def _latency(
-    config: EvalConfig, perceiving: Mapping[str, Sequence[Record]], info: Mapping[str, Any]
-) -> list[str]:
+def _latency(perceiving: Mapping[str, Sequence[Record]], info: Mapping[str, Any]) -> list[str]:
     timed = [r for rs in perceiving.values() for r in rs]
     if not timed:
         return []
     latency = stage_latency(timed)
     sim_s = sum(float(r["sim_time_s"]) for r in timed)
     timed_s = sum(s["total_s"] for s in latency.values())
-    rates = config.rates.model_dump()
+    first_arm = next(iter(perceiving))
+    rates = stage_rates(StackConfig.model_validate(info["arms"][first_arm]["stack"]))
     lines = [
         "## Loop rates, latency and memory per component (E5)",
         "",
         f"Wall-clock time of every stage call in the synchronous runner, {len(timed)} queries, "
         f"{sim_s:.0f} s of sim time; the timed stages took {timed_s:.0f} s ({timed_s / max(sim_s, 1e-9):.2f} s per "
         "sim second). *Max rate* is what one call at a time sustains (1 / mean latency); *configured* is "
-        "the sim-time rate of the runner.",
+        "the sim-time rate the services' configs give (of the first arm).",
         "",
         "| stage | calls | total (s) | share | mean (ms) | median (ms) | max rate (Hz) | configured (Hz) |",
         "|---|---|---|---|---|---|---|---|",

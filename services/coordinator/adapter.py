@@ -1,30 +1,32 @@
 """Zenoh adapter of the coordinator (``sage run coordinator``): the search API and the loop around the core.
 
-Inputs (map, pose, similarities, detection nodes) go straight into the core under one lock; the behavior
-tree ticks at ``tick_rate_hz`` with ``now`` = the newest sim-time stamp of the pose stream, so the same
-core runs at any sim time scale. Commands are carried out on worker threads: navigation through
-``nav/goto``, ``nav/spin`` and ``nav/cancel``, memory queries through ``memory/query``; their answers go
-back into the core. The liveliness tokens of scorer, detector and memory switch fusion terms off and on
-(DESIGN.md rule 7). The API: ``search/start``, ``search/cancel``, ``search/status`` and ``search/result``
-(queryables) and the ``search/status`` stream.
+Inputs (map, pose, similarities, detection nodes) are converted once into the core's observations
+(:mod:`.observations`) and go into the core under one lock; the behavior tree ticks at
+``coordinator.tick_rate_hz`` with ``now`` = the newest sim-time stamp of the pose stream, so the same core
+runs at any sim time scale. This class is the Zenoh implementation of :class:`.ports.WorldPort`: the
+commands of each tick go through :func:`.ports.dispatch` and are carried out on worker threads
+(navigation through ``nav/goto``, ``nav/spin`` and ``nav/cancel``, memory queries through
+``memory/query``); their answers go back into the core. The liveliness tokens of scorer, detector and
+memory switch fusion terms off and on (DESIGN.md rule 7). The API: ``search/start``, ``search/cancel``,
+``search/status``, ``search/result`` and ``search/view`` (queryables) and the ``search/status`` stream. A
+search's result is the core's :class:`.core.TaskRecord` (:mod:`.results`), written once every cancelled
+action has reported the path it drove (or ``result_settle_s`` later).
 """
 
 from __future__ import annotations
 
 import logging
 import math
-import tempfile
 import threading
+import time
 import uuid
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import ClassVar
-
-from PIL import Image as PilImage
-from pydantic import Field
+from typing import Any, ClassVar
 
 from sage.common.config import ServiceSettings
 from sage.common.errors import ErrorCode, RpcError, SageError
+from sage.common.ports import Client
 from sage.common.schemas import (
     Ack,
     Empty,
@@ -39,7 +41,6 @@ from sage.common.schemas import (
     NavSpin,
     NodeArray,
     OccupancyGrid,
-    Pose,
     PoseStamped,
     SearchAccepted,
     SearchRequest,
@@ -53,53 +54,35 @@ from sage.common.service import Service
 from sage.services.coordinator.commands import (
     CancelCommand,
     CaptureCommand,
-    Command,
     GotoCommand,
     MemoryQueryCommand,
     PublishPromptCommand,
     SpinCommand,
 )
-from sage.services.coordinator.config import CoordinatorConfig
-from sage.services.coordinator.core import CoordinatorCore, TaskStatus
-from sage.services.coordinator.view import render_views
+from sage.services.coordinator.config import CoordinatorServiceConfig
+from sage.services.coordinator.core import CoordinatorCore, Pose2D, TaskStatus
+from sage.services.coordinator.observations import (
+    detections_from_wire,
+    memory_nodes_from_wire,
+    similarity_from_wire,
+)
+from sage.services.coordinator.ports import dispatch
+from sage.services.coordinator.results import WIRE_OUTCOMES, search_result
+from sage.services.coordinator.view import views_message
 
 log = logging.getLogger(__name__)
 
 SOURCES = ("scorer", "detector", "memory")
 
 
-class CoordinatorServiceConfig(ServiceSettings):
-    """The coordinator core's parameters plus the service's rates and request timeouts."""
-
-    coordinator: CoordinatorConfig = Field(default_factory=CoordinatorConfig)
-    tick_rate_hz: float = Field(default=5.0, gt=0.0, le=100.0, description="behavior-tree ticks per second")
-    status_rate_hz: float = Field(
-        default=2.0, gt=0.0, le=100.0, description="search/status publications per second"
-    )
-    nav_timeout_s: float = Field(
-        default=90.0, gt=0.0, description="how long a goto may take before it counts as timeout"
-    )
-    spin_timeout_s: float = Field(default=30.0, gt=0.0)
-    nav_wall_factor: float = Field(
-        default=4.0,
-        ge=1.0,
-        le=100.0,
-        description="a nav request waits this many times its sim-time timeout in wall seconds, plus 10 s "
-        "(a paced simulator runs slower than real time; the sim itself ends the action on its timeout)",
-    )
-    memory_timeout_s: float = Field(default=5.0, gt=0.0)
-
-
 @dataclass
 class _Task:
-    """What the adapter remembers of a task beyond the core: motion and evidence for the result."""
+    """What the adapter keeps of a search beyond the core's record: the overlay image and the reply."""
 
-    request: SearchRequest
     task_id: str
-    start_pose: Pose
-    path_length_m: float = 0.0
     image: Image | None = None
-    target: tuple[float, float, float] | None = None
+    done_at: float | None = None
+    """Wall time (monotonic) when the core ended the task; the result waits ``result_settle_s`` at most."""
     result: SearchResult | None = None
     done: threading.Event = field(default_factory=threading.Event)
 
@@ -113,39 +96,38 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
         self._lock = threading.RLock()
         self._pool = ThreadPoolExecutor(max_workers=4, thread_name_prefix="coordinator-io")
         self._now_s = 0.0
-        self._pose: Pose | None = None
+        self._pose: Pose2D | None = None
         self._tasks: dict[str, _Task] = {}
         self._current: _Task | None = None
         self._memory_busy = False
-        t = self.transport
-        self._occupancy = t.latest("map/occupancy", OccupancyGrid)
-        self._overlay = t.latest("detector/overlay", Image)
-        t.subscribe("state/pose", PoseStamped, self._on_pose)
-        t.subscribe("scorer/similarity", Similarity, self._on_similarity)
-        t.subscribe("detector/nodes", NodeArray, self._on_detections)
-        self._pub_prompt = t.publisher("task/prompt", latched=True)
-        self._pub_status = t.publisher("search/status")
-        t.serve("search/start", SearchRequest, self._start)
-        t.serve("search/cancel", TaskRef, self._cancel)
-        t.serve("search/status", TaskRef, lambda _: self._status())
-        t.serve("search/result", TaskRef, self._result)
-        t.serve("search/view", Empty, lambda _: self._views())
-        for outcome in (
-            "found",
-            "not_found",
-            "timeout",
-            "canceled",
-        ):  # start at 0 so increase() sees the first
+        ports = self.ports
+        self._occupancy = ports.latest("occupancy", OccupancyGrid)
+        self._overlay = ports.latest("overlay", Image)
+        ports.subscribe("pose", self._on_pose)
+        ports.subscribe("similarity", self._on_similarity)
+        ports.subscribe("detections", self._on_detections)
+        self._pub_prompt = ports.publisher("prompt")
+        self._pub_status = ports.publisher("status")
+        ports.serve("start", self._start)
+        ports.serve("cancel", self._cancel)
+        ports.serve("status", self._status_request)
+        ports.serve("result", self._result)
+        ports.serve("view", self._views)
+        self._nav_goto = ports.client("nav_goto", NavGoal, NavResult)
+        self._nav_spin = ports.client("nav_spin", NavSpin, NavResult)
+        self._nav_cancel = ports.client("nav_cancel", NavCancel, Ack)
+        self._memory_query = ports.client("memory_query", MemoryQuery, MemoryReply)
+        for outcome in WIRE_OUTCOMES:  # start at 0 so increase() sees the first
             self.metrics.count(
                 "sage_search_outcomes_total", "Searches ended, by outcome", 0.0, outcome=outcome
             )
-        self._presence = t.presence()
+        self._presence = self.transport.presence()
         self._presence.add_listener(self._on_presence)
         for source in SOURCES:
             self.core.set_source_alive(source, self._presence.is_alive(source))
 
     def on_activate(self) -> None:
-        self.add_loop("tick", self.config.tick_rate_hz, self._tick)
+        self.add_loop("tick", self.config.coordinator.tick_rate_hz, self._tick)
         self.add_loop("status", self.config.status_rate_hz, lambda: self._pub_status(self._status()))
 
     def on_deactivate(self) -> None:
@@ -170,26 +152,21 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
             log.info("source %s is %s", service, "back" if alive else "gone: fusion goes on without it")
 
     def _on_pose(self, msg: PoseStamped) -> None:
+        x, y, _ = msg.pose.position
         with self._lock:
-            if self._pose is not None and self._current is not None and self._current.result is None:
-                a, b = self._pose.position, msg.pose.position
-                self._current.path_length_m += math.hypot(b[0] - a[0], b[1] - a[1])
-            self._pose = msg.pose
+            self._pose = (x, y, msg.pose.yaw)
             self._now_s = max(self._now_s, msg.header.stamp_s)
-            x, y, _ = msg.pose.position
             self.core.on_pose(x, y, msg.pose.yaw, msg.header.stamp_s)
 
     def _on_similarity(self, msg: Similarity) -> None:
-        x, y, _ = msg.camera_pose.position
-        forward = msg.camera_pose.to_matrix()[:3, 2]
-        yaw = math.atan2(float(forward[1]), float(forward[0]))
+        sample = similarity_from_wire(msg)
         with self._lock:
-            self.core.on_similarity(msg.values, x, y, yaw, msg.header.stamp_s, msg.prompts)
+            self.core.on_similarity(sample)
 
     def _on_detections(self, msg: NodeArray) -> None:
-        nodes = [(n.instance_id or n.id, n.position, n.score) for n in msg.nodes]
+        observations = detections_from_wire(msg)
         with self._lock:
-            self.core.on_detections(nodes, msg.header.stamp_s)
+            self.core.on_detections(observations, msg.header.stamp_s)
 
     # -- the loop --------------------------------------------------------------------------------------
     def _tick(self) -> None:
@@ -197,72 +174,77 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
         with self._lock:
             if grid is not None:
                 self.core.on_occupancy(grid.data, grid.resolution_m, grid.origin_xy)
-            if self._pose is None or self.core.world.occupancy is None:
-                return
-            with self.metrics.stage("tick"):
-                commands = self.core.tick(self._now_s)
-            for command in commands:
-                self._execute(command)
+            if self._pose is not None and self.core.world.occupancy is not None:
+                with self.metrics.stage("tick"):
+                    commands = self.core.tick(self._now_s)
+                dispatch(commands, self)
             self._finish_if_done()
         self._export_metrics()
 
-    def _execute(self, command: Command) -> None:
-        if isinstance(command, GotoCommand):
-            goal = NavGoal(
-                request_id=command.action_id,
-                x=command.x_m,
-                y=command.y_m,
-                yaw=command.yaw_rad,
-                timeout_s=self.config.nav_timeout_s,
-            )
-            self._pool.submit(self._navigate, command.action_id, "nav/goto", goal, self.config.nav_timeout_s)
-        elif isinstance(command, SpinCommand):
-            spin = NavSpin(
-                request_id=command.action_id,
-                angle_rad=command.angle_rad,
-                timeout_s=self.config.spin_timeout_s,
-            )
-            self._pool.submit(self._navigate, command.action_id, "nav/spin", spin, self.config.spin_timeout_s)
-        elif isinstance(command, CancelCommand):
-            self._pool.submit(self._cancel_nav, command.action_id)
-        elif isinstance(command, MemoryQueryCommand):
-            if not self._memory_busy:
-                self._memory_busy = True
-                self._pool.submit(self._query_memory, command.prompt, command.top_k)
-        elif isinstance(command, PublishPromptCommand):
-            self._pub_prompt(
-                TaskPrompt(
-                    header=self._header(),
-                    task_id=command.task_id,
-                    prompt=command.prompt,
-                    zero_shot_prompt=command.zero_shot_prompt,
-                )
-            )
-        elif isinstance(command, CaptureCommand) and self._current is not None:
-            self._current.image = self._overlay.peek()
-            self._current.target = command.target_xyz
+    # -- the world port (sage.services.coordinator.ports.WorldPort) ------------------------------------
+    def goto(self, command: GotoCommand) -> None:
+        timeout_s = command.nav_timeout_s
+        goal = NavGoal(
+            request_id=command.action_id,
+            x=command.x_m,
+            y=command.y_m,
+            yaw=command.yaw_rad,
+            timeout_s=timeout_s,
+        )
+        self._pool.submit(self._navigate, command.action_id, self._nav_goto, goal, timeout_s)
 
-    def _navigate(self, action_id: str, key: str, request: NavGoal | NavSpin, timeout_s: float) -> None:
+    def spin(self, command: SpinCommand) -> None:
+        timeout_s = command.nav_timeout_s
+        spin = NavSpin(request_id=command.action_id, angle_rad=command.angle_rad, timeout_s=timeout_s)
+        self._pool.submit(self._navigate, command.action_id, self._nav_spin, spin, timeout_s)
+
+    def cancel(self, command: CancelCommand) -> None:
+        """Ask the navigation to stop; the cancelled request's own reply reports how far it drove."""
+        self._pool.submit(self._cancel_nav, command.action_id)
+
+    def query_memory(self, command: MemoryQueryCommand) -> None:
+        if not self._memory_busy:
+            self._memory_busy = True
+            self._pool.submit(self._query_memory, command.prompt, command.top_k)
+
+    def publish_prompt(self, command: PublishPromptCommand) -> None:
+        self._pub_prompt(
+            TaskPrompt(
+                header=self._header(),
+                task_id=command.task_id,
+                prompt=command.prompt,
+                zero_shot_prompt=command.zero_shot_prompt,
+            )
+        )
+
+    def capture(self, command: CaptureCommand) -> None:
+        if self._current is not None and self._current.task_id == command.task_id:
+            self._current.image = self._overlay.peek()
+
+    # -- requests on worker threads --------------------------------------------------------------------
+    def _navigate(
+        self, action_id: str, nav: Client[Any, NavResult], request: NavGoal | NavSpin, timeout_s: float
+    ) -> None:
+        path_length_m = 0.0
         try:
             wall_timeout_s = timeout_s * self.config.nav_wall_factor + 10.0
-            reply = self.transport.call(key, request, NavResult, timeout_s=wall_timeout_s)
-            state, reason = reply.state, reply.reason
+            reply = nav(request, timeout_s=wall_timeout_s)
+            state, reason, path_length_m = reply.state, reply.reason, reply.path_length_m
         except RpcError as exc:
             state = "timeout" if exc.code in (ErrorCode.TIMEOUT, ErrorCode.UNAVAILABLE) else "failed"
             reason = f"navigation request failed: {exc.message}"
         with self._lock:
-            self.core.on_action_result(action_id, state, reason)
+            self.core.on_action_result(action_id, state, reason, path_length_m)
+            self._finish_if_done()
 
     def _query_memory(self, prompt: str, top_k: int) -> None:
         try:
-            reply = self.transport.call(
-                "memory/query",
-                MemoryQuery(prompt=prompt, top_k=top_k),
-                MemoryReply,
-                timeout_s=self.config.memory_timeout_s,
+            reply = self._memory_query(
+                MemoryQuery(prompt=prompt, top_k=top_k), timeout_s=self.config.memory_timeout_s
             )
+            nodes = memory_nodes_from_wire(reply)
             with self._lock:
-                self.core.on_memory_nodes([(n.id, n.position, n.score) for n in reply.nodes], self._now_s)
+                self.core.on_memory_nodes(nodes, self._now_s)
         except RpcError as exc:
             log.warning("memory query failed: %s", exc)
         finally:
@@ -270,7 +252,7 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
 
     def _cancel_nav(self, action_id: str) -> None:
         try:
-            self.transport.call("nav/cancel", NavCancel(request_id=action_id), Ack, timeout_s=5.0)
+            self._nav_cancel(NavCancel(request_id=action_id), timeout_s=5.0)
         except RpcError as exc:
             log.warning("cancel of %s failed: %s", action_id, exc)
 
@@ -281,6 +263,12 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
                 raise SageError(
                     ErrorCode.NOT_READY, "no pose or map yet: is the sim (or robot bridge) running?"
                 )
+            previous = self._current
+            if previous is not None and previous.result is None:
+                if self.core.running:
+                    self.core.cancel_task(self._now_s, "superseded by a new search")
+                    dispatch(self.core.tick(self._now_s), self)
+                self._finish(previous)
             task_id = uuid.uuid4().hex[:12]
             try:
                 self.core.start_task(
@@ -294,8 +282,7 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
                 )
             except ValueError as exc:
                 raise SageError(ErrorCode.BAD_REQUEST, str(exc)) from exc
-            self._finish_if_done()
-            task = _Task(request=request, task_id=task_id, start_pose=self._pose)
+            task = _Task(task_id=task_id)
             self._tasks[task_id] = task
             self._current = task
         log.info("search %s started: %r", task_id, request.prompt)
@@ -306,14 +293,12 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
             current = self._current
             if (
                 current is None
-                or current.result is not None
+                or current.done_at is not None
                 or (ref.task_id and ref.task_id != current.task_id)
             ):
                 raise SageError(ErrorCode.NOT_FOUND, f"no running search {ref.task_id!r}")
             self.core.cancel_task(self._now_s)
-            commands = self.core.tick(self._now_s)
-            for command in commands:
-                self._execute(command)
+            dispatch(self.core.tick(self._now_s), self)
             self._finish_if_done()
         return Ack(message=f"search {current.task_id} canceled")
 
@@ -326,46 +311,45 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
                 raise SageError(ErrorCode.NOT_READY, f"search {task.task_id} is still running")
             return task.result
 
-    def _views(self) -> ImageSet:
+    def _views(self, _: Empty) -> ImageSet:
         """The coordinator's maps and nodes as PNGs (what ``sage view`` writes)."""
         with self._lock:
             snapshot = self.core.snapshot()
         if snapshot.geometry is None:
             raise SageError(ErrorCode.NOT_READY, "no map yet: nothing to draw")
-        with tempfile.TemporaryDirectory() as tmp, self.metrics.stage("view"):
-            paths = render_views(snapshot, tmp)
-            images = {}
-            for path in paths:
-                with PilImage.open(path) as picture:
-                    width, height = picture.size
-                images[path.stem] = Image(
-                    header=self._header(), encoding="png", width=width, height=height, data=path.read_bytes()
-                )
-        return ImageSet(images=images)
+        with self.metrics.stage("view"):
+            return views_message(snapshot, self._header())
 
     def _finish_if_done(self) -> None:
+        """Write the current search's result once the core ended it and its actions have all reported."""
         task = self._current
-        status = self.core.status()
-        if task is None or task.result is not None or status.task_id != task.task_id or not status.done:
+        record = self.core.record()
+        if task is None or task.result is not None or record is None or record.task_id != task.task_id:
             return
-        outcome = (
-            status.outcome if status.outcome in ("found", "not_found", "timeout", "canceled") else "not_found"
-        )
-        task.result = SearchResult(
-            task_id=task.task_id,
-            prompt=task.request.prompt,
-            outcome=outcome,
-            reason=status.reason,
-            start_pose=task.start_pose,
-            final_pose=self._pose or task.start_pose,
-            target_position=status.found_position or task.target,
-            path_length_m=task.path_length_m,
-            elapsed_s=status.elapsed_s,
-            image=task.image,
-        )
+        if record.outcome == "running":
+            return
+        now = time.monotonic()
+        if task.done_at is None:
+            task.done_at = now
+        if record.settled or now - task.done_at >= self.config.result_settle_s:
+            self._finish(task)
+
+    def _finish(self, task: _Task) -> None:
+        """Write ``task``'s result from the core's record as it stands (a superseded task: at once)."""
+        record = self.core.record()
+        if task.result is not None or record is None or record.task_id != task.task_id:
+            return
+        if not record.settled:
+            log.warning("search %s: writing the result before every cancelled action reported", task.task_id)
+        task.result = search_result(record, self._pose or (0.0, 0.0, 0.0), task.image)
+        task.done_at = task.done_at or time.monotonic()
         task.done.set()
+        outcome = task.result.outcome
         self.metrics.count("sage_search_outcomes_total", "Searches ended, by outcome", outcome=outcome)
-        log.info("search %s ended: %s (%s)", task.task_id, outcome, status.reason)
+        log.info("search %s ended: %s (%s)", task.task_id, outcome, record.reason)
+
+    def _status_request(self, _: TaskRef) -> SearchStatus:
+        return self._status()
 
     def _status(self) -> SearchStatus:
         with self._lock:

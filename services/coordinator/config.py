@@ -1,4 +1,4 @@
-"""Configuration of the coordinator core.
+"""Configuration of the coordinator core and of its service.
 
 Defaults come from DESIGN.md section 6 (the thesis values); where the thesis gives no number they come
 from the thesis author's public implementation, and where neither does they are our choice. Each field's
@@ -12,16 +12,27 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from sage.common.config import StrictModel
+from sage.common.config import ServiceSettings, StrictModel
 
 FusionVariant = Literal["detector", "detector+map", "detector+memory", "all"]
 """Which terms of the weighted Noisy-OR (thesis eq. 34) are used; the E4 ablation switches this."""
 
 
-class ExplorationMapConfig(StrictModel):
-    """The task's exploration map, ray cast from every recorded pose (thesis section 3.2)."""
+class CameraConfig(StrictModel):
+    """The robot's camera as the coordinator sees it: the one source of the HFOV its maps cast with."""
 
-    hfov_deg: float = Field(default=79.0, gt=0.0, le=360.0, description="camera horizontal field of view")
+    hfov_deg: float = Field(
+        default=79.0,
+        gt=0.0,
+        le=360.0,
+        description="horizontal field of view of the camera the scorer sees through; the exploration and "
+        "value maps cast it, and a stack's sim.camera.hfov_deg must agree",
+    )
+
+
+class ExplorationMapConfig(StrictModel):
+    """The task's exploration map, ray cast with the camera's field of view from every recorded pose (3.2)."""
+
     max_range_m: float = Field(
         default=7.0,
         gt=0.0,
@@ -72,14 +83,13 @@ class FrontierConfig(StrictModel):
 
 
 class ValueMapConfig(StrictModel):
-    """The semantic value map (thesis algorithm 4, eqs. 13 to 15)."""
+    """The semantic value map (thesis algorithm 4, eqs. 13 to 15), cast with the camera's field of view."""
 
-    hfov_deg: float = Field(default=79.0, gt=0.0, le=360.0, description="camera horizontal field of view")
     max_range_m: float = Field(default=10.0, gt=0.0, description="cells farther than this are not updated")
-    confidence_sharpness: float = Field(
-        default=4.0,
+    angular_sigma_fraction_of_fov: float = Field(
+        default=0.125,
         gt=0.0,
-        description="eq. 13 uses sigma = (hfov / 2) / sharpness (author's implementation)",
+        description="sigma of eq. 13 = camera.hfov_deg * this; 0.125 is the author's (hfov / 2) / 4",
     )
     update_gain: float = Field(
         default=0.01, gt=0.0, le=1.0, description="alpha of eq. 14 (DESIGN.md: to be tuned)"
@@ -98,13 +108,19 @@ class ValueMapConfig(StrictModel):
 class RelevanceMapConfig(StrictModel):
     """One relevance map (thesis section 3.5, eq. 39 times the angular term of eq. 13)."""
 
-    hfov_deg: float = Field(
-        default=70.0, gt=0.0, le=360.0, description="field of view that accumulates relevance"
+    sector_fov_deg: float = Field(
+        default=70.0,
+        gt=0.0,
+        le=360.0,
+        description="width of the sector that accumulates relevance (thesis: 70 degrees); a parameter of the "
+        "method, not the camera's field of view (camera.hfov_deg)",
     )
     max_range_m: float = Field(gt=0.0, description="cells farther than this accumulate nothing")
-    radial_sharpness: float = Field(gt=0.0, description="sigma_r of eq. 39 = max_range_m * radial_sharpness")
-    angular_sharpness: float = Field(
-        gt=0.0, description="sigma_theta of eq. 13 = hfov * angular_sharpness (author's implementation)"
+    radial_sigma_fraction_of_range: float = Field(
+        gt=0.0, description="sigma_r of eq. 39 = max_range_m * this"
+    )
+    angular_sigma_fraction_of_fov: float = Field(
+        gt=0.0, description="sigma_theta of eq. 13 = sector_fov_deg * this (author's implementation)"
     )
     increment: float = Field(gt=0.0, description="relevance added per update at full weight")
     decay: float = Field(gt=0.0, le=1.0, description="factor applied to the whole map per update")
@@ -154,19 +170,27 @@ class RelevanceConfig(StrictModel):
 
     exploration: RelevanceMapConfig = Field(
         default_factory=lambda: RelevanceMapConfig(
-            max_range_m=3.0, radial_sharpness=0.2, angular_sharpness=0.1, increment=0.5, decay=1.0
+            max_range_m=3.0,
+            radial_sigma_fraction_of_range=0.2,
+            angular_sigma_fraction_of_fov=0.1,
+            increment=0.5,
+            decay=1.0,
         )
     )
     memory: RelevanceMapConfig = Field(
         default_factory=lambda: RelevanceMapConfig(
-            max_range_m=3.5, radial_sharpness=0.5, angular_sharpness=0.2, increment=0.03, decay=0.999
+            max_range_m=3.5,
+            radial_sigma_fraction_of_range=0.5,
+            angular_sigma_fraction_of_fov=0.2,
+            increment=0.03,
+            decay=0.999,
         )
     )
     detection: RelevanceMapConfig = Field(
         default_factory=lambda: RelevanceMapConfig(
             max_range_m=3.5,
-            radial_sharpness=0.5,
-            angular_sharpness=0.1,
+            radial_sigma_fraction_of_range=0.5,
+            angular_sigma_fraction_of_fov=0.1,
             increment=0.015,
             decay=0.999,
             exempt_min_score=0.8,
@@ -175,10 +199,20 @@ class RelevanceConfig(StrictModel):
 
 
 class CostmapConfig(StrictModel):
-    """The traversal cost behind w_cost (eqs. 28 to 30): a Nav2-style inflation of SLAM obstacles."""
+    """The costmap c_j behind w_cost (eqs. 28 to 30): a Nav2 inflation layer over the coordinator's SLAM map.
 
-    inflation_radius_m: float = Field(default=0.55, gt=0.0, description="Nav2 inflation layer default")
-    cost_scaling_factor: float = Field(default=3.0, gt=0.0, description="Nav2 inflation layer default (1/m)")
+    It ranks goals only; the navigator plans with its own costs (the simulator's are
+    ``sim.navigation.path_cost_*``, a different quantity: docs/concepts.md, "Traversal cost").
+    """
+
+    inflation_radius_m: float = Field(
+        default=0.55, gt=0.0, description="cost is 0 this far from an obstacle (Nav2 inflation layer default)"
+    )
+    cost_scaling_factor_per_m: float = Field(
+        default=3.0,
+        gt=0.0,
+        description="decay rate of the cost beyond the robot radius (Nav2's cost_scaling_factor default)",
+    )
 
 
 class FusionConfig(StrictModel):
@@ -297,6 +331,16 @@ class BehaviorConfig(StrictModel):
         default=120.0, gt=0.0, description="a goto without a reply counts as failed"
     )
     spin_timeout_s: float = Field(default=30.0, gt=0.0, description="a spin without a reply counts as failed")
+    nav_goto_timeout_s: float = Field(
+        default=60.0,
+        gt=0.0,
+        le=3600.0,
+        description="time limit the navigation is given for one goal (sent with the request; its reply "
+        "then says timeout); below goto_timeout_s so the navigation, not the core, ends a slow goal",
+    )
+    nav_spin_timeout_s: float = Field(
+        default=20.0, gt=0.0, le=3600.0, description="time limit the navigation is given for one spin"
+    )
     replan_period_s: float = Field(
         default=1.0, gt=0.0, description="how often a running exploration goal is reviewed"
     )
@@ -326,16 +370,26 @@ class BehaviorConfig(StrictModel):
 class CoordinatorConfig(StrictModel):
     """Everything the coordinator core needs; every number has its unit in its name.
 
-    The service's own settings (rates of the tick and status loops, request timeouts, Zenoh) live in
-    the adapter's ``CoordinatorServiceConfig``, which holds this model as ``coordinator``.
+    ``tick_rate_hz`` is here, not in the service settings, because it shapes the core's decisions
+    (how often the tree reviews its goal) and the synchronous runner must tick at the same rate as the
+    service. The service's own settings (status rate, request timeouts, Zenoh) live in
+    :class:`CoordinatorServiceConfig`, which holds this model as ``coordinator``.
     """
 
-    robot_radius_m: float = Field(default=0.18, gt=0.0, description="base radius (DESIGN.md section 5.4)")
+    tick_rate_hz: float = Field(default=5.0, gt=0.0, le=100.0, description="behavior-tree ticks per second")
+
+    robot_radius_m: float = Field(
+        default=0.18,
+        gt=0.0,
+        description="base radius (DESIGN.md section 5.4), the one the inflated map, costmap and approach "
+        "poses use; a stack's sim.base.radius_m must agree",
+    )
     safety_margin_m: float = Field(
         default=0.07,
         ge=0.0,
         description="added to the radius for the inflated map and approach poses (0.25 m total)",
     )
+    camera: CameraConfig = Field(default_factory=CameraConfig)
     exploration_map: ExplorationMapConfig = Field(default_factory=ExplorationMapConfig)
     frontiers: FrontierConfig = Field(default_factory=FrontierConfig)
     value_map: ValueMapConfig = Field(default_factory=ValueMapConfig)
@@ -349,3 +403,27 @@ class CoordinatorConfig(StrictModel):
     def clearance_m(self) -> float:
         """Distance a goal cell keeps from the nearest obstacle: robot radius plus safety margin."""
         return self.robot_radius_m + self.safety_margin_m
+
+
+class CoordinatorServiceConfig(ServiceSettings):
+    """The coordinator core's parameters plus the service's status rate and request timeouts."""
+
+    coordinator: CoordinatorConfig = Field(default_factory=CoordinatorConfig)
+    status_rate_hz: float = Field(
+        default=2.0, gt=0.0, le=100.0, description="search/status publications per second"
+    )
+    nav_wall_factor: float = Field(
+        default=4.0,
+        ge=1.0,
+        le=100.0,
+        description="a nav request waits this many times its sim-time timeout in wall seconds, plus 10 s "
+        "(a paced simulator runs slower than real time; the sim itself ends the action on its timeout)",
+    )
+    memory_timeout_s: float = Field(default=5.0, gt=0.0)
+    result_settle_s: float = Field(
+        default=2.0,
+        ge=0.0,
+        le=60.0,
+        description="wall seconds a finished search waits for its cancelled navigation to report the path "
+        "it drove before the result is written without it",
+    )

@@ -1,10 +1,13 @@
 """The coordinator core: a state machine driven with plain data (DESIGN.md section 2, "coordinator").
 
-The adapter (Zenoh) and the synchronous runner feed it inputs through ``on_*`` methods and call
-:meth:`CoordinatorCore.tick` at their own rate; every call that depends on time takes the time as an
-argument (sim time in the runner, the robot's clock on a robot). ``tick`` returns the commands to carry
-out: navigation requests, memory queries, the prompt to publish and image captures. Nothing here does I/O
-or reads a clock, so the same inputs always give the same commands.
+The adapter (Zenoh) and the synchronous runner feed it typed observations (:mod:`.observations`)
+through ``on_*`` methods and call :meth:`CoordinatorCore.tick` at their own rate; every call that depends
+on time takes the time as an argument (sim time in the runner, the robot's clock on a robot). ``tick``
+returns the commands to carry out (navigation requests, memory queries, the prompt to publish and image
+captures), which both run modes hand to :func:`.ports.dispatch`. Nothing here does I/O or reads a clock,
+so the same inputs always give the same commands. The task's bookkeeping (start and final pose, path
+length from the motion that navigation reports) is kept here too, in :class:`TaskRecord`, so that both
+modes measure a query the same way.
 
 Multi-object search is a sequence of tasks: each ``start_task`` resets the per-task maps (exploration,
 value and relevance maps, recorded poses, frontiers, detections) while the memory, which lives in its
@@ -15,17 +18,18 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
 from .behavior_tree import Node, Status, render, running_leaf
-from .commands import ACTION_STATES, ActionBook, ActionState, Command, MemoryQueryCommand
+from .commands import ACTION_STATES, ActionBook, ActionState, CaptureCommand, Command, MemoryQueryCommand
 from .config import CoordinatorConfig
 from .grid import GridGeometry
-from .nodes import GraphNode, parse_detections, parse_memory_nodes
+from .nodes import SearchNode
+from .observations import DetectionObservation, SimilarityObservation
 from .search_tree import Outcome, Phase, SearchBlackboard, TaskSpec, build_search_tree
 from .world import SOURCES, SearchWorld
 
@@ -67,6 +71,31 @@ class TaskStatus:
         return self.outcome not in ("running", "idle")
 
 
+Pose2D = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class TaskRecord:
+    """How a task went, as both run modes report it (``search/result``, the evaluation's query record).
+
+    ``path_length_m`` is the motion the navigation reported for the task's actions (``NavResult``),
+    cancelled ones included; ``settled`` is False while an action of the task has not reported yet (a
+    cancelled goto's reply may still be on its way), so a caller can wait for the last metres.
+    """
+
+    task_id: str
+    prompt: str
+    outcome: Outcome
+    reason: str
+    start_pose: Pose2D | None
+    final_pose: Pose2D | None
+    path_length_m: float
+    elapsed_s: float
+    found_position: tuple[float, float, float] | None
+    capture: CaptureCommand | None
+    settled: bool
+
+
 @dataclass(frozen=True)
 class CoordinatorSnapshot:
     """Copies of the current maps and node sets, for visualisation (``view.render_views``)."""
@@ -78,10 +107,10 @@ class CoordinatorSnapshot:
     prompts: tuple[str, ...]
     confidence: np.ndarray | None
     relevance_maps: dict[str, np.ndarray]
-    frontier_nodes: list[GraphNode]
-    memory_nodes: list[GraphNode]
-    candidates: list[GraphNode]
-    detection_nodes: list[GraphNode]
+    frontier_nodes: list[SearchNode]
+    memory_nodes: list[SearchNode]
+    candidates: list[SearchNode]
+    detection_nodes: list[SearchNode]
     trajectory: np.ndarray
     robot_pose: tuple[float, float, float] | None
     goal: tuple[float, float, float] | None
@@ -104,6 +133,8 @@ class CoordinatorCore:
         self._tree: Node[SearchBlackboard] | None = None
         self._last_query_s: float | None = None
         self._last_tick_s: float | None = None
+        self._start_pose: Pose2D | None = None
+        self._capture: CaptureCommand | None = None
 
     # ----------------------------------------------------------------------------------------- tasks
 
@@ -135,7 +166,8 @@ class CoordinatorCore:
             self.cancel_task(now_s, f"superseded by task {task_id}")
         spec = TaskSpec(task_id, prompt.strip(), zero_shot_prompt, float(now_s), limit, soft, hard)
         self.world.reset_task(len(spec.prompts))
-        self.actions.prefix = task_id
+        self.actions.start_task(task_id)
+        self._start_pose, self._capture = self.world.pose, None
         self._bb = SearchBlackboard(self.world, self.actions, self.config, spec, now_s=float(now_s))
         self._tree = build_search_tree()
         self._last_query_s = None
@@ -175,66 +207,62 @@ class CoordinatorCore:
         """The base pose in the map frame; recorded for the exploration map while a task runs."""
         _finite(x_m, y_m, yaw_rad, now_s)
         self.world.set_pose(x_m, y_m, yaw_rad, record=self.running)
+        if self._start_pose is None and self._bb is not None:
+            self._start_pose = self.world.pose
 
-    def on_similarity(
-        self,
-        values: np.ndarray | Sequence[float],
-        x_m: float,
-        y_m: float,
-        yaw_rad: float,
-        stamp_s: float,
-        prompts: Sequence[str] | None = None,
-    ) -> bool:
-        """One cosine similarity per prompt for a frame taken at the given camera pose (algorithm 4).
+    def on_similarity(self, sample: SimilarityObservation) -> bool:
+        """One cosine similarity per prompt for a frame taken at the sample's camera pose (algorithm 4).
 
         Returns False (and ignores the sample) when no task runs, the frame predates the task, or the
         sample was scored against other prompts than the task's.
         """
-        array = np.asarray(values, dtype=np.float64)
-        if array.ndim != 1 or array.size == 0 or not np.all(np.isfinite(array)):
-            raise ValueError(
-                f"similarity values must be a non-empty 1D array of finite numbers, got {values!r}"
+        if not self.running or self._bb is None or sample.stamp_s < self._bb.task.start_s:
+            return False
+        if sample.prompts is not None and sample.prompts != self._bb.task.prompts:
+            log.debug(
+                "similarity for prompts %r ignored (task has %r)", sample.prompts, self._bb.task.prompts
             )
-        _finite(x_m, y_m, yaw_rad, stamp_s)
-        if not self.running or self._bb is None or stamp_s < self._bb.task.start_s:
             return False
-        if prompts is not None and tuple(prompts) != self._bb.task.prompts:
-            log.debug("similarity for prompts %r ignored (task has %r)", prompts, self._bb.task.prompts)
-            return False
-        if array.size != len(self._bb.task.prompts):
+        if sample.values.size != len(self._bb.task.prompts):
             raise ValueError(
                 f"expected {len(self._bb.task.prompts)} similarity values for prompts {self._bb.task.prompts}, "
-                f"got {array.size}"
+                f"got {sample.values.size}"
             )
-        return self.world.add_similarity(array, x_m, y_m, yaw_rad, self._bb.observing)
+        x, y, yaw = sample.camera_xy_yaw
+        return self.world.add_similarity(sample.values, x, y, yaw, self._bb.observing)
 
-    def on_detections(
-        self, nodes: Iterable[tuple[int, Sequence[float] | np.ndarray, float]], stamp_s: float
-    ) -> bool:
-        """Detector nodes of one frame, as (instance_id, xyz, confidence); fused on arrival (eqs. 33-38)."""
-        observations = parse_detections(nodes)
+    def on_detections(self, observations: Sequence[DetectionObservation], stamp_s: float) -> bool:
+        """Detector nodes of one frame; fused on arrival (eqs. 33-38)."""
         _finite(stamp_s)
         if not self.running or self._bb is None or stamp_s < self._bb.task.start_s:
             return False
         self.world.add_detections(observations, stamp_s, self._bb.task.soft_threshold)
         return True
 
-    def on_memory_nodes(
-        self, nodes: Iterable[tuple[int, Sequence[float] | np.ndarray, float]], stamp_s: float
-    ) -> bool:
-        """The memory's answer to the last query, as (node_id, xyz, score); replaces the previous answer."""
-        parsed = parse_memory_nodes(nodes)
+    def on_memory_nodes(self, nodes: Sequence[SearchNode], stamp_s: float) -> bool:
+        """The memory's answer to the last query (memory nodes); replaces the previous answer."""
         _finite(stamp_s)
+        if any(n.source != "memory" for n in nodes):
+            raise ValueError("memory nodes must have source 'memory'")
         if not self.running or self._bb is None or stamp_s < self._bb.task.start_s:
             return False
-        self.world.set_memory_nodes(parsed)
+        self.world.set_memory_nodes(list(nodes))
         return True
 
-    def on_action_result(self, action_id: str, state: ActionState, reason: str = "") -> bool:
-        """Outcome of a goto or spin; False for ids the core does not wait for (old or foreign)."""
+    def on_action_result(
+        self, action_id: str, state: ActionState, reason: str = "", path_length_m: float = 0.0
+    ) -> bool:
+        """Outcome of a goto or spin and the path it drove; False for ids the core does not wait for.
+
+        The path of an action of the current task counts towards the task's path length whether or not
+        the core still waits for it (a cancelled goto moved the base too).
+        """
         if state not in ACTION_STATES:
             raise ValueError(f"action state must be one of {ACTION_STATES}, got {state!r}")
-        return self.actions.receive(action_id, state, reason)
+        _finite(path_length_m)
+        if path_length_m < 0.0:
+            raise ValueError(f"path_length_m must not be negative, got {path_length_m}")
+        return self.actions.receive(action_id, state, reason, float(path_length_m))
 
     def set_source_alive(self, source: str, alive: bool) -> None:
         """Liveliness of the scorer, detector or memory; fusion goes on without a missing source."""
@@ -265,7 +293,30 @@ class CoordinatorCore:
                 else:
                     outcome = self._bb.outcome if self._bb.outcome != "running" else "not_found"
                     self._finish(outcome, self._bb.reason or "search tree failed", now_s)
-        return self.actions.take()
+        commands = self.actions.take()
+        for command in commands:
+            if isinstance(command, CaptureCommand):
+                self._capture = command
+        return commands
+
+    def record(self) -> TaskRecord | None:
+        """The current or last task's record (None before the first task); final once ``settled``."""
+        bb = self._bb
+        if bb is None:
+            return None
+        return TaskRecord(
+            task_id=bb.task.task_id,
+            prompt=bb.task.prompt,
+            outcome=bb.outcome,
+            reason=bb.reason,
+            start_pose=self._start_pose,
+            final_pose=self.world.pose,
+            path_length_m=self.actions.path_length_m,
+            elapsed_s=bb.now_s - bb.task.start_s,
+            found_position=bb.found.position if bb.found is not None else None,
+            capture=self._capture,
+            settled=self.actions.settled,
+        )
 
     def _query_memory(self, now_s: float) -> None:
         assert self._bb is not None

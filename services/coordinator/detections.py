@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import DetectionConfig
-from .nodes import DetectionObservation, GraphNode
+from .nodes import SearchNode
+from .observations import DetectionObservation
 
 FuseFn = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 """(xy (N, 2), s_det (N,)) -> (s_map, s_mem, s_fused), each (N,)."""
@@ -43,9 +44,9 @@ class DetectionTrack:
     def xy(self) -> np.ndarray:
         return self.position[:2]
 
-    def node(self) -> GraphNode:
+    def node(self) -> SearchNode:
         """The fused detection node of eq. 38."""
-        return GraphNode(
+        return SearchNode(
             self.track_id,
             (float(self.position[0]), float(self.position[1]), float(self.position[2])),
             self.s_fused,

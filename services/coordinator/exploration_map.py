@@ -45,8 +45,9 @@ class ExplorationMap:
     state may have changed since it was last called, so that frontiers are recomputed only there.
     """
 
-    def __init__(self, config: ExplorationMapConfig) -> None:
+    def __init__(self, config: ExplorationMapConfig, camera_hfov_deg: float) -> None:
         self.config = config
+        self.hfov_rad = math.radians(camera_hfov_deg)
         self.poses: list[tuple[float, float, float]] = []
         self.geometry: GridGeometry | None = None
         self.seen: np.ndarray | None = None
@@ -110,10 +111,9 @@ class ExplorationMap:
         if self.seen is None or self.geometry is None:
             return 0
         pending = self.poses[self._n_cast :]
-        hfov = math.radians(self.config.hfov_deg)
         dr, dc, _ = disk_offsets(self.config.footprint_radius_m, self.geometry.resolution_m)
         for x, y, yaw in pending:
-            cells = caster.cast(occupancy, self.geometry, x, y, yaw, hfov, self.config.max_range_m)
+            cells = caster.cast(occupancy, self.geometry, x, y, yaw, self.hfov_rad, self.config.max_range_m)
             self.seen[cells.rows, cells.cols] = True
             box = cells.bounding_box()
             row, col = self.geometry.to_cell(x, y)

@@ -57,7 +57,7 @@ def aggregated_cost(
         obstacle_distance_m[rows, cols],
         robot_radius_m,
         costmap.inflation_radius_m,
-        costmap.cost_scaling_factor,
+        costmap.cost_scaling_factor_per_m,
     )
     weight = np.where(known, np.exp(-np.square(dist) / (2.0 * sigma_cost_m**2)), 0.0)
     total = weight.sum(axis=1)

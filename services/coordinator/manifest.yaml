@@ -4,72 +4,91 @@ description: >-
   from the recorded poses, the inflated map, frontiers (algorithm 1), the per-prompt value map (algorithm
   4), frontier scores (algorithms 2, 3), three relevance maps, exploration-memory weighting (eqs. 26 to
   32), weighted Noisy-OR detection fusion (eqs. 33 to 38) and the search behavior tree (appendix A).
-  Runs on the CPU; follows the liveliness of scorer, detector and memory and fuses without a source
-  that is gone.
+  Runs on the CPU; follows the liveliness tokens of scorer, detector and memory and fuses without a
+  source that is gone.
 inputs:
-  - key: sage/<robot>/map/occupancy
+  - name: occupancy
+    key: sage/<robot>/map/occupancy
     message: sage.OccupancyGrid
     description: the SLAM grid (int8 -1 unknown, 0 free, 100 occupied); every map of the coordinator lives on it
-  - key: sage/<robot>/state/pose
+  - name: pose
+    key: sage/<robot>/state/pose
     message: sage.PoseStamped
     description: base pose in the map frame; recorded for the exploration map while a task runs
-  - key: sage/<robot>/scorer/similarity
+  - name: similarity
+    key: sage/<robot>/scorer/similarity
     message: sage.Similarity
     description: one cosine similarity per prompt with the frame's camera pose; updates the value map
-  - key: sage/<robot>/detector/nodes
+  - name: detections
+    key: sage/<robot>/detector/nodes
     message: sage.NodeArray
     description: detection graph nodes of one frame (instance id, map-frame centroid, mean confidence)
-  - key: sage/<robot>/detector/overlay
+  - name: overlay
+    key: sage/<robot>/detector/overlay
     message: sage.Image
     description: newest detector overlay, saved with the result when a target is confirmed (capture)
-  - key: sage/<robot>/alive/**
-    message: liveliness
-    description: presence of scorer, detector and memory; a source that is gone is dropped from fusion
 outputs:
-  - key: sage/<robot>/task/prompt
+  - name: prompt
+    key: sage/<robot>/task/prompt
     message: sage.TaskPrompt
+    latched: true
     description: the task's target prompt and zero-shot value-map prompt (latest kept for late joiners)
-  - key: sage/<robot>/search/status
+  - name: status
+    key: sage/<robot>/search/status
     message: sage.SearchStatus
     description: phase, outcome, goal, best scores, elapsed time and sources alive, while a search runs
 queryables:
-  - key: sage/<robot>/search/start
+  - name: start
+    key: sage/<robot>/search/start
     request: sage.SearchRequest
     reply: sage.SearchAccepted
     description: start a search (prompt, optional zero-shot prompt, time limit, soft and hard thresholds)
-  - key: sage/<robot>/search/cancel
+  - name: cancel
+    key: sage/<robot>/search/cancel
     request: sage.TaskRef
     reply: sage.Ack
     description: cancel the running search; its navigation goal is cancelled
-  - key: sage/<robot>/search/status
+  - name: status
+    key: sage/<robot>/search/status
     request: sage.TaskRef
     reply: sage.SearchStatus
     description: the current or last search's status
-  - key: sage/<robot>/search/result
+  - name: result
+    key: sage/<robot>/search/result
     request: sage.TaskRef
     reply: sage.SearchResult
     description: how a finished search ended (outcome, reason, poses, path length, target, image)
+  - name: view
+    key: sage/<robot>/search/view
+    request: sage.Empty
+    reply: sage.ImageSet
+    description: the coordinator's maps and nodes as PNGs, by name (what sage view and sage demo save)
 uses:
-  - key: sage/<robot>/nav/goto
+  - name: nav_goto
+    key: sage/<robot>/nav/goto
     request: sage.NavGoal
     reply: sage.NavResult
     description: navigate_to_pose for exploration goals and approach poses
-  - key: sage/<robot>/nav/spin
+  - name: nav_spin
+    key: sage/<robot>/nav/spin
     request: sage.NavSpin
     reply: sage.NavResult
     description: in-place spins for observation and realignment
-  - key: sage/<robot>/nav/cancel
-    request: sage.Empty
+  - name: nav_cancel
+    key: sage/<robot>/nav/cancel
+    request: sage.NavCancel
     reply: sage.Ack
-    description: cancel the running navigation request (a preempted goal or spin)
-  - key: sage/<robot>/memory/query
+    description: cancel the goto or spin started by request_id (a preempted goal or spin)
+  - name: memory_query
+    key: sage/<robot>/memory/query
     request: sage.MemoryQuery
     reply: sage.MemoryReply
     description: memory graph nodes for the target prompt, every coordinator.behavior.memory_query_period_s
 config:
-  coordinator.robot_radius_m: {default: 0.18, description: 'base radius (DESIGN.md section 5.4)'}
+  coordinator.tick_rate_hz: {default: 5.0, description: 'behavior-tree ticks per second (a core parameter: the synchronous runner ticks at the same rate)'}
+  coordinator.robot_radius_m: {default: 0.18, description: 'base radius (DESIGN.md section 5.4), the one the inflated map, costmap and approach poses use; a stack''s sim.base.radius_m must agree'}
   coordinator.safety_margin_m: {default: 0.07, description: 'added to the radius for the inflated map and approach poses (0.25 m total)'}
-  coordinator.exploration_map.hfov_deg: {default: 79.0, description: 'camera horizontal field of view'}
+  coordinator.camera.hfov_deg: {default: 79.0, description: 'horizontal field of view of the camera the scorer sees through; the exploration and value maps cast it, and a stack''s sim.camera.hfov_deg must agree'}
   coordinator.exploration_map.max_range_m: {default: 7.0, description: 'how far a recorded pose counts as seen (DESIGN.md ''sight horizon'' 7 to 10 m)'}
   coordinator.exploration_map.footprint_radius_m: {default: 0.5, description: 'cells this close to a recorded pose count as explored: the camera cannot see the floor beside the base, but the base has been there (our choice; without it, holes around the robot''s own path become frontiers)'}
   coordinator.exploration_map.pose_min_translation_m: {default: 0.05, description: 'a pose is recorded once the base moved this far since the last one'}
@@ -79,16 +98,15 @@ config:
   coordinator.frontiers.match_distance_m: {default: 0.5, description: 'd_match for keeping frontier ids over time'}
   coordinator.frontiers.value_query_radius_m: {default: 0.3, description: 'r of algorithm 2 (max-pooling radius)'}
   coordinator.frontiers.score_floor: {default: 0.02, description: 'lower bound of a frontier''s score before eq. 31 (author''s implementation), so that proximity still ranks frontiers when the value map is empty or the scorer is down'}
-  coordinator.value_map.hfov_deg: {default: 79.0, description: 'camera horizontal field of view'}
   coordinator.value_map.max_range_m: {default: 10.0, description: 'cells farther than this are not updated'}
-  coordinator.value_map.confidence_sharpness: {default: 4.0, description: 'eq. 13 uses sigma = (hfov / 2) / sharpness (author''s implementation)'}
+  coordinator.value_map.angular_sigma_fraction_of_fov: {default: 0.125, description: 'sigma of eq. 13 = camera.hfov_deg * this; 0.125 is the author''s (hfov / 2) / 4'}
   coordinator.value_map.update_gain: {default: 0.01, description: 'alpha of eq. 14 (DESIGN.md: to be tuned)'}
   coordinator.value_map.decay: {default: 0.999, description: 'lambda of eq. 15; 1.0 is used while observing (spinning in place)'}
   coordinator.value_map.decay_min_translation_m: {default: 0.05, description: 'delta_move of algorithm 4: one decay step per this much travel'}
-  coordinator.relevance.exploration.hfov_deg: {default: 70.0, description: 'field of view that accumulates relevance'}
+  coordinator.relevance.exploration.sector_fov_deg: {default: 70.0, description: 'width of the sector that accumulates relevance (thesis: 70 degrees); a parameter of the method, not the camera''s field of view (camera.hfov_deg)'}
   coordinator.relevance.exploration.max_range_m: {default: 3.0, description: 'cells farther than this accumulate nothing'}
-  coordinator.relevance.exploration.radial_sharpness: {default: 0.2, description: 'sigma_r of eq. 39 = max_range_m * radial_sharpness'}
-  coordinator.relevance.exploration.angular_sharpness: {default: 0.1, description: 'sigma_theta of eq. 13 = hfov * angular_sharpness (author''s implementation)'}
+  coordinator.relevance.exploration.radial_sigma_fraction_of_range: {default: 0.2, description: 'sigma_r of eq. 39 = max_range_m * this'}
+  coordinator.relevance.exploration.angular_sigma_fraction_of_fov: {default: 0.1, description: 'sigma_theta of eq. 13 = sector_fov_deg * this (author''s implementation)'}
   coordinator.relevance.exploration.increment: {default: 0.5, description: 'relevance added per update at full weight'}
   coordinator.relevance.exploration.decay: {default: 1.0, description: 'factor applied to the whole map per update'}
   coordinator.relevance.exploration.update_rate_hz: {default: 10.0, description: 'updates per second of sim time, so increments do not depend on tick rate'}
@@ -97,10 +115,10 @@ config:
   coordinator.relevance.exploration.query_radius_m: {default: 0.5, description: 'a node''s relevance is the maximum within this radius (object centroids often sit inside an occupied footprint that rays never enter)'}
   coordinator.relevance.exploration.exempt_min_score: {default: null, description: 'nodes whose own score is at or above this are never suppressed'}
   coordinator.relevance.exploration.suppress: {default: true, description: 'false: accumulate but withhold no node (baselines without relevance filtering)'}
-  coordinator.relevance.memory.hfov_deg: {default: 70.0, description: 'field of view that accumulates relevance'}
+  coordinator.relevance.memory.sector_fov_deg: {default: 70.0, description: 'width of the sector that accumulates relevance (thesis: 70 degrees); a parameter of the method, not the camera''s field of view (camera.hfov_deg)'}
   coordinator.relevance.memory.max_range_m: {default: 3.5, description: 'cells farther than this accumulate nothing'}
-  coordinator.relevance.memory.radial_sharpness: {default: 0.5, description: 'sigma_r of eq. 39 = max_range_m * radial_sharpness'}
-  coordinator.relevance.memory.angular_sharpness: {default: 0.2, description: 'sigma_theta of eq. 13 = hfov * angular_sharpness (author''s implementation)'}
+  coordinator.relevance.memory.radial_sigma_fraction_of_range: {default: 0.5, description: 'sigma_r of eq. 39 = max_range_m * this'}
+  coordinator.relevance.memory.angular_sigma_fraction_of_fov: {default: 0.2, description: 'sigma_theta of eq. 13 = sector_fov_deg * this (author''s implementation)'}
   coordinator.relevance.memory.increment: {default: 0.03, description: 'relevance added per update at full weight'}
   coordinator.relevance.memory.decay: {default: 0.999, description: 'factor applied to the whole map per update'}
   coordinator.relevance.memory.update_rate_hz: {default: 10.0, description: 'updates per second of sim time, so increments do not depend on tick rate'}
@@ -109,10 +127,10 @@ config:
   coordinator.relevance.memory.query_radius_m: {default: 0.5, description: 'a node''s relevance is the maximum within this radius (object centroids often sit inside an occupied footprint that rays never enter)'}
   coordinator.relevance.memory.exempt_min_score: {default: null, description: 'nodes whose own score is at or above this are never suppressed'}
   coordinator.relevance.memory.suppress: {default: true, description: 'false: accumulate but withhold no node (baselines without relevance filtering)'}
-  coordinator.relevance.detection.hfov_deg: {default: 70.0, description: 'field of view that accumulates relevance'}
+  coordinator.relevance.detection.sector_fov_deg: {default: 70.0, description: 'width of the sector that accumulates relevance (thesis: 70 degrees); a parameter of the method, not the camera''s field of view (camera.hfov_deg)'}
   coordinator.relevance.detection.max_range_m: {default: 3.5, description: 'cells farther than this accumulate nothing'}
-  coordinator.relevance.detection.radial_sharpness: {default: 0.5, description: 'sigma_r of eq. 39 = max_range_m * radial_sharpness'}
-  coordinator.relevance.detection.angular_sharpness: {default: 0.1, description: 'sigma_theta of eq. 13 = hfov * angular_sharpness (author''s implementation)'}
+  coordinator.relevance.detection.radial_sigma_fraction_of_range: {default: 0.5, description: 'sigma_r of eq. 39 = max_range_m * this'}
+  coordinator.relevance.detection.angular_sigma_fraction_of_fov: {default: 0.1, description: 'sigma_theta of eq. 13 = sector_fov_deg * this (author''s implementation)'}
   coordinator.relevance.detection.increment: {default: 0.015, description: 'relevance added per update at full weight'}
   coordinator.relevance.detection.decay: {default: 0.999, description: 'factor applied to the whole map per update'}
   coordinator.relevance.detection.update_rate_hz: {default: 10.0, description: 'updates per second of sim time, so increments do not depend on tick rate'}
@@ -121,8 +139,8 @@ config:
   coordinator.relevance.detection.query_radius_m: {default: 0.5, description: 'a node''s relevance is the maximum within this radius (object centroids often sit inside an occupied footprint that rays never enter)'}
   coordinator.relevance.detection.exempt_min_score: {default: 0.8, description: 'nodes whose own score is at or above this are never suppressed'}
   coordinator.relevance.detection.suppress: {default: true, description: 'false: accumulate but withhold no node (baselines without relevance filtering)'}
-  coordinator.costmap.inflation_radius_m: {default: 0.55, description: 'Nav2 inflation layer default'}
-  coordinator.costmap.cost_scaling_factor: {default: 3.0, description: 'Nav2 inflation layer default (1/m)'}
+  coordinator.costmap.inflation_radius_m: {default: 0.55, description: 'cost is 0 this far from an obstacle (Nav2 inflation layer default)'}
+  coordinator.costmap.cost_scaling_factor_per_m: {default: 3.0, description: 'decay rate of the cost beyond the robot radius (Nav2''s cost_scaling_factor default)'}
   coordinator.fusion.variant: {default: all, description: 'Noisy-OR terms used (E4 ablation)'}
   coordinator.fusion.beta: {default: 0.6, description: 'exploration weight beta of eqs. 31, 32'}
   coordinator.fusion.alpha_prox: {default: 0.2, description: 'alpha_prox of eq. 27'}
@@ -163,9 +181,9 @@ config:
   coordinator.behavior.memory_query_period_s: {default: 2.0, description: 'period of memory queries during a task'}
   coordinator.behavior.top_k: {default: 10, description: 'memory retrieval top-k (DESIGN.md section 6)'}
   coordinator.behavior.default_time_limit_s: {default: 300.0, description: 'time limit when a task names none'}
-  tick_rate_hz: {default: 5.0, description: 'behavior-tree ticks per second'}
   status_rate_hz: {default: 2.0, description: 'search/status publications per second'}
   nav_timeout_s: {default: 90.0, description: 'how long a goto may take before it counts as timeout'}
   spin_timeout_s: {default: 30.0, description: 'how long a spin may take before it counts as timeout'}
   nav_wall_factor: {default: 4.0, description: 'a nav request waits this many times its sim-time timeout in wall seconds, plus 10 s (a paced sim runs slower than real time)'}
   memory_timeout_s: {default: 5.0, description: 'how long a memory query may take before it is given up'}
+  result_settle_s: {default: 2.0, description: 'wall seconds a finished search waits for its cancelled navigation to report the path it drove'}

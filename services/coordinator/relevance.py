@@ -26,7 +26,7 @@ import numpy as np
 
 from .config import RelevanceMapConfig
 from .grid import GridGeometry, disk_cells, remap
-from .value_map import angular_confidence
+from .value_map import angular_confidence, angular_sigma_rad
 from .visibility import VisibleCells
 
 _RENORMALISE_BELOW = 1e-3
@@ -50,8 +50,8 @@ class RelevanceMap:
     def __init__(self, name: str, config: RelevanceMapConfig) -> None:
         self.name = name
         self.config = config
-        self.sigma_r_m = config.max_range_m * config.radial_sharpness
-        self.sigma_theta_rad = math.radians(config.hfov_deg) * config.angular_sharpness
+        self.sigma_r_m = config.max_range_m * config.radial_sigma_fraction_of_range
+        self.sigma_theta_rad = angular_sigma_rad(config.sector_fov_deg, config.angular_sigma_fraction_of_fov)
         self.geometry: GridGeometry | None = None
         self._map: np.ndarray | None = None
         self._scale = 1.0
@@ -98,7 +98,7 @@ class RelevanceMap:
         self._scale *= decay**steps
         added_per_unit = steps if decay == 1.0 else (1.0 - decay**steps) / (1.0 - decay)
         keep = (visible.range_m <= self.config.max_range_m) & (
-            np.abs(visible.bearing_rad) <= 0.5 * math.radians(self.config.hfov_deg)
+            np.abs(visible.bearing_rad) <= 0.5 * math.radians(self.config.sector_fov_deg)
         )
         rows, cols = visible.rows[keep], visible.cols[keep]
         weight = relevance_weight(

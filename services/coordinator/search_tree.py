@@ -55,7 +55,7 @@ from .behavior_tree import (
 from .commands import ActionBook, CaptureCommand, PublishPromptCommand
 from .config import CoordinatorConfig
 from .grid import wrap_angle
-from .nodes import GraphNode
+from .nodes import SearchNode
 from .world import SearchWorld
 
 log = logging.getLogger(__name__)
@@ -96,11 +96,11 @@ class SearchBlackboard:
     observing: bool = False
     outcome: Outcome = "running"
     reason: str = ""
-    found: GraphNode | None = None
+    found: SearchNode | None = None
     target_track: int | None = None
-    explore_target: GraphNode | None = None
+    explore_target: SearchNode | None = None
     goal: Pose2D | None = None
-    goal_node: GraphNode | None = None
+    goal_node: SearchNode | None = None
     last_observation_xy: tuple[float, float] | None = None
     no_candidates_since_s: float | None = None
     exhausted: bool = False
@@ -110,7 +110,7 @@ class SearchBlackboard:
         assert self.world.pose is not None, "leaves run only after WaitForInputs succeeded"
         return self.world.pose
 
-    def target_node(self) -> GraphNode | None:
+    def target_node(self) -> SearchNode | None:
         track = self.world.detections.tracks.get(self.target_track) if self.target_track is not None else None
         return None if track is None else track.node()
 
@@ -214,7 +214,10 @@ class ApproachPoseAdjustor(Decorator[SearchBlackboard]):
     """Computes a reachable goal pose for a node (see approach.py) before its child navigates there."""
 
     def __init__(
-        self, name: str, child: Node[SearchBlackboard], target: Callable[[SearchBlackboard], GraphNode | None]
+        self,
+        name: str,
+        child: Node[SearchBlackboard],
+        target: Callable[[SearchBlackboard], SearchNode | None],
     ) -> None:
         super().__init__(name, child)
         self._target = target
@@ -242,7 +245,12 @@ class _Navigate(StatefulAction[SearchBlackboard]):
         if bb.goal is None:
             return Status.FAILURE
         self._action_id = bb.actions.goto(
-            bb.goal.x_m, bb.goal.y_m, bb.goal.yaw_rad, bb.now_s, bb.config.behavior.goto_timeout_s
+            bb.goal.x_m,
+            bb.goal.y_m,
+            bb.goal.yaw_rad,
+            bb.now_s,
+            bb.config.behavior.goto_timeout_s,
+            bb.config.behavior.nav_goto_timeout_s,
         )
         bb.phase = self.phase
         self.started(bb)
@@ -369,7 +377,8 @@ class _SpinSequence(StatefulAction[SearchBlackboard]):
 
     def _next(self, bb: SearchBlackboard) -> None:
         angle = self._steps.pop(0)
-        self._action_id = bb.actions.spin(angle, bb.now_s, bb.config.behavior.spin_timeout_s)
+        b = bb.config.behavior
+        self._action_id = bb.actions.spin(angle, bb.now_s, b.spin_timeout_s, b.nav_spin_timeout_s)
 
     def on_running(self, bb: SearchBlackboard) -> Status:
         assert self._action_id is not None

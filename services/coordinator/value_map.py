@@ -30,6 +30,11 @@ def angular_confidence(bearing_rad: np.ndarray, sigma_rad: float) -> np.ndarray:
     return np.exp(-0.5 * np.square(np.asarray(bearing_rad) / sigma_rad))
 
 
+def angular_sigma_rad(fov_deg: float, sigma_fraction_of_fov: float) -> float:
+    """Sigma of eq. 13 for a map that sees ``fov_deg`` wide: the same meaning in value and relevance maps."""
+    return math.radians(fov_deg) * sigma_fraction_of_fov
+
+
 def fused_value(value: np.ndarray, c_obs: np.ndarray, similarity: float, gain: float) -> np.ndarray:
     """Thesis eq. 14: V_t = V_{t-1} + alpha C_obs (s_t - V_{t-1}), the value moved toward the new score."""
     return value + gain * c_obs * (similarity - value)
@@ -43,9 +48,10 @@ def fused_confidence(confidence: np.ndarray, c_obs: np.ndarray, decay: float) ->
 class ValueMap:
     """Per-prompt value channels and a shared confidence map on the SLAM grid."""
 
-    def __init__(self, config: ValueMapConfig) -> None:
+    def __init__(self, config: ValueMapConfig, camera_hfov_deg: float) -> None:
         self.config = config
-        self.sigma_rad = 0.5 * math.radians(config.hfov_deg) / config.confidence_sharpness
+        self.hfov_rad = math.radians(camera_hfov_deg)
+        self.sigma_rad = angular_sigma_rad(camera_hfov_deg, config.angular_sigma_fraction_of_fov)
         self.geometry: GridGeometry | None = None
         self.n_channels = 1
         self._value: np.ndarray | None = None
@@ -131,11 +137,11 @@ class ValueMap:
             x_m,
             y_m,
             yaw_rad,
-            math.radians(self.config.hfov_deg),
+            self.hfov_rad,
             self.config.max_range_m,
         )
         in_view = (cells.range_m >= self.geometry.resolution_m) & (
-            np.abs(cells.bearing_rad) <= 0.5 * math.radians(self.config.hfov_deg)
+            np.abs(cells.bearing_rad) <= 0.5 * self.hfov_rad
         )
         rows, cols = cells.rows[in_view], cells.cols[in_view]
         c_obs = angular_confidence(cells.bearing_rad[in_view], self.sigma_rad)

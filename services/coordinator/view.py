@@ -1,11 +1,13 @@
 """Pictures of the coordinator's state: value map, exploration map, relevance maps, nodes and trajectory.
 
 ``render_views`` draws a :class:`CoordinatorSnapshot` into PNG files with matplotlib's Agg canvas (no
-pyplot, no global backend switch), so it works in any process, headless.
+pyplot, no global backend switch), so it works in any process, headless; ``views_message`` wraps the
+same pictures as the ``search/view`` reply (what ``sage view`` writes).
 """
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -14,10 +16,13 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
+from PIL import Image as PilImage
+
+from sage.common.schemas import Header, Image, ImageSet
 
 from .core import CoordinatorSnapshot
 from .grid import FREE, OCCUPIED, GridGeometry
-from .nodes import GraphNode
+from .nodes import SearchNode
 
 _OCCUPANCY_CMAP = ListedColormap(["#b8b8b8", "#ffffff", "#202020"])  # unknown, free, occupied
 _SOURCE_STYLE = {"frontier": ("o", "tab:cyan"), "memory": ("s", "tab:purple"), "detection": ("*", "tab:red")}
@@ -59,7 +64,7 @@ def _draw_walls(ax: Axes, occupancy: np.ndarray, geometry: GridGeometry) -> None
     )
 
 
-def _draw_nodes(ax: Axes, nodes: Sequence[GraphNode], label_scores: bool = False) -> None:
+def _draw_nodes(ax: Axes, nodes: Sequence[SearchNode], label_scores: bool = False) -> None:
     for source, (marker, color) in _SOURCE_STYLE.items():
         chosen = [n for n in nodes if n.source == source]
         if not chosen:
@@ -182,3 +187,16 @@ def render_views(snapshot: CoordinatorSnapshot, out_dir: str | Path) -> list[Pat
         _draw_nodes(ax, filtered.get(name, []))
         written.append(_save(fig, out / f"relevance_{name}.png"))
     return written
+
+
+def views_message(snapshot: CoordinatorSnapshot, header: Header) -> ImageSet:
+    """The pictures of :func:`render_views` as PNG images keyed by name (the ``search/view`` reply)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        images = {}
+        for path in render_views(snapshot, tmp):
+            with PilImage.open(path) as picture:
+                width, height = picture.size
+            images[path.stem] = Image(
+                header=header, encoding="png", width=width, height=height, data=path.read_bytes()
+            )
+    return ImageSet(images=images)

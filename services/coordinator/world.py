@@ -37,7 +37,8 @@ from .fusion import (
     source_weights,
 )
 from .grid import Box, GridGeometry, mask_box, pad_box, segment_clear, union_boxes, validate_occupancy
-from .nodes import DetectionObservation, GraphNode, positions_xy
+from .nodes import SearchNode, positions_xy
+from .observations import DetectionObservation
 from .obstacles import ObstacleField
 from .relevance import RelevanceMap
 from .value_map import ValueMap
@@ -60,8 +61,8 @@ class SearchWorld:
         self.occupancy: np.ndarray | None = None
         horizon = max(config.costmap.inflation_radius_m, config.clearance_m) + 0.1
         self.obstacles = ObstacleField(horizon)
-        self.exploration = ExplorationMap(config.exploration_map)
-        self.value_map = ValueMap(config.value_map)
+        self.exploration = ExplorationMap(config.exploration_map, config.camera.hfov_deg)
+        self.value_map = ValueMap(config.value_map, config.camera.hfov_deg)
         self.relevance = {
             "exploration": RelevanceMap("exploration", config.relevance.exploration),
             "memory": RelevanceMap("memory", config.relevance.memory),
@@ -71,12 +72,12 @@ class SearchWorld:
         self.detections = DetectionTracker(config.detection)
         self.alive = dict.fromkeys(SOURCES, True)
         self.pose: tuple[float, float, float] | None = None
-        self.memory_nodes: list[GraphNode] = []
+        self.memory_nodes: list[SearchNode] = []
         self.blacklist: list[tuple[float, float]] = []
-        self.frontier_nodes: list[GraphNode] = []
-        self.memory_view: list[GraphNode] = []
-        self.candidates: list[GraphNode] = []
-        self.detection_nodes: list[GraphNode] = []
+        self.frontier_nodes: list[SearchNode] = []
+        self.memory_view: list[SearchNode] = []
+        self.candidates: list[SearchNode] = []
+        self.detection_nodes: list[SearchNode] = []
         self._suppressed_tracks: set[int] = set()
         self._casters: dict[tuple[float, float], VisibilityCaster] = {}
         self._frontier_dirty: Box | None = None
@@ -143,7 +144,7 @@ class SearchWorld:
         """One detector frame: associate to tracks and fuse on arrival (eqs. 33 to 38)."""
         self.detections.update(observations, stamp_s, self.fuse_detections, soft_threshold)
 
-    def set_memory_nodes(self, nodes: list[GraphNode]) -> None:
+    def set_memory_nodes(self, nodes: list[SearchNode]) -> None:
         """The memory's latest answer for the task's prompt (replaces the previous one)."""
         self.memory_nodes = nodes
 
@@ -181,7 +182,7 @@ class SearchWorld:
             return
         configs = [rmap.config for rmap in self.relevance.values()]
         max_range = max(c.max_range_m for c in configs)
-        hfov = math.radians(max(c.hfov_deg for c in configs))
+        hfov = math.radians(max(c.sector_fov_deg for c in configs))
         x, y, yaw = self.pose
         visible = self.caster(max_range).cast(self.occupancy, self.geometry, x, y, yaw, hfov, max_range)
         for name, rmap in self.relevance.items():
@@ -212,13 +213,13 @@ class SearchWorld:
         f_xy = np.array([(f.x_m, f.y_m) for f in frontiers]).reshape(-1, 2)
         f_score, f_observed = self.value_map.max_score(f_xy, cfg.frontiers.value_query_radius_m)
         self.frontier_nodes = [
-            GraphNode(f.frontier_id, (f.x_m, f.y_m, 0.0), float(s), "frontier", bool(o))
+            SearchNode(f.frontier_id, (f.x_m, f.y_m, 0.0), float(s), "frontier", bool(o))
             for f, s, o in zip(frontiers, f_score, f_observed, strict=True)
         ]
         m_xy = positions_xy(self.memory_nodes)
         _, m_observed = self.value_map.max_score(m_xy, cfg.frontiers.value_query_radius_m)
         self.memory_view = [
-            GraphNode(n.node_id, n.position, n.score, "memory", bool(o))
+            SearchNode(n.node_id, n.position, n.score, "memory", bool(o))
             for n, o in zip(self.memory_nodes, m_observed, strict=True)
         ]
 
@@ -240,7 +241,7 @@ class SearchWorld:
         f_fused = exploration_scores(fs, cfg.fusion.beta, w_prox, w_cost)
         kept_frontiers = [n for n, k in zip(self.frontier_nodes, keep_f, strict=True) if k]
         candidates = [
-            GraphNode(n.node_id, n.position, float(s), "frontier", n.observed)
+            SearchNode(n.node_id, n.position, float(s), "frontier", n.observed)
             for n, s in zip(kept_frontiers, f_fused, strict=True)
         ]
         if self.alive["memory"] and self.memory_view:
@@ -248,7 +249,7 @@ class SearchWorld:
             keep_m = ~self.relevance["memory"].suppressed(m_xy, m_scores) & ~self._blacklisted(m_xy)
             m_fused = memory_scores(m_scores, cfg.fusion.beta)
             candidates += [
-                GraphNode(n.node_id, n.position, float(s), "memory", n.observed)
+                SearchNode(n.node_id, n.position, float(s), "memory", n.observed)
                 for n, s, k in zip(self.memory_view, m_fused, keep_m, strict=True)
                 if k
             ]
@@ -296,7 +297,7 @@ class SearchWorld:
                 best = track
         return best
 
-    def unobserved_in_sight(self) -> list[GraphNode]:
+    def unobserved_in_sight(self) -> list[SearchNode]:
         """Candidate nodes not yet observed, within the sight horizon and in line of sight of the robot."""
         if self.occupancy is None or self.geometry is None or self.pose is None:
             return []
@@ -315,7 +316,7 @@ class SearchWorld:
         )
         return [n for n, ok in zip(nodes, near & clear, strict=True) if ok]
 
-    def goal_for(self, node: GraphNode) -> Pose2D:
+    def goal_for(self, node: SearchNode) -> Pose2D:
         """ApproachPoseAdjustor: a safe goal for a node, or the node itself when none is found."""
         assert self.pose is not None
         b = self.config.behavior

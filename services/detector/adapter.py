@@ -19,11 +19,12 @@ from PIL import Image as PilImage
 
 from sage.common.config import ServiceSettings
 from sage.common.replicas import ReplicaPartition
-from sage.common.schemas import GraphNode, Header, Image, NodeArray, RGBDFrame, TaskPrompt
+from sage.common.schemas import Header, Image, RGBDFrame, TaskPrompt
 from sage.common.service import Service
 from sage.common.transport import LatestSubscriber
 from sage.services.detector.config import DetectorConfig
-from sage.services.detector.core import DetectionResult, DetectorCore, make_detector_backend
+from sage.services.detector.core import DETECTOR_BACKENDS, DetectionResult, DetectorCore
+from sage.services.detector.messages import nodes_message
 from sage.services.detector.overlay import overlay
 
 log = logging.getLogger(__name__)
@@ -37,17 +38,19 @@ class DetectorService(Service[DetectorConfig]):
     config_model: ClassVar[type[ServiceSettings]] = DetectorConfig
 
     def on_configure(self) -> None:
-        self.core = DetectorCore(self.config, make_detector_backend(self.config))
+        self.core = DetectorCore(self.config, DETECTOR_BACKENDS.build(self.config))
         self._task: TaskPrompt | None = None
         self._lock = threading.Lock()
-        t = self.transport
-        self._presence = t.presence()
+        ports = self.ports
+        self._presence = self.transport.presence()
         self._partition = ReplicaPartition(self._presence, self.name, self.config.instance)
-        self._frames: LatestSubscriber[RGBDFrame] = LatestSubscriber("sensors/rgbd", self.metrics)
-        t.subscribe("sensors/rgbd", RGBDFrame, self._on_frame)
-        t.subscribe("task/prompt", TaskPrompt, self._on_prompt, fetch_latched=True)
-        self._pub_nodes = t.publisher("detector/nodes")
-        self._pub_overlay = t.publisher("detector/overlay")
+        self._frames: LatestSubscriber[RGBDFrame] = LatestSubscriber(
+            ports.manifest.input("rgbd").suffix, self.metrics
+        )
+        ports.subscribe("rgbd", self._on_frame)
+        ports.subscribe("prompt", self._on_prompt)
+        self._pub_nodes = ports.publisher("nodes")
+        self._pub_overlay = ports.publisher("overlay")
         self._last_overlay = 0.0
         self._seq = 0
         self.processed_frames: deque[int] = deque(maxlen=RECENT_FRAMES)
@@ -93,33 +96,13 @@ class DetectorService(Service[DetectorConfig]):
                     frame.header.seq,
                 )
         except ValueError as exc:
-            self.metrics.message_rejected(self.transport.key("sensors/rgbd"), "invalid")
+            self.metrics.message_rejected(self.ports.input_key("rgbd"), "invalid")
             log.warning("frame %d not detected: %s", frame.header.seq, exc)
             return
         self.processed_frames.append(frame.header.seq)
         self._seq += 1
         header = Header(robot_id=self.config.robot_id, stamp_s=frame.header.stamp_s, seq=self._seq)
-        nodes = [
-            GraphNode(
-                id=n.instance_id,
-                position=(float(n.centroid[0]), float(n.centroid[1]), float(n.centroid[2])),
-                score=float(n.confidence),
-                source="detection",
-                instance_id=n.instance_id,
-                n_points=n.n_points,
-                s_det=float(n.confidence),
-            )
-            for n in result.nodes
-        ]
-        self._pub_nodes(
-            NodeArray(
-                header=header,
-                task_id=task.task_id,
-                prompt=task.prompt,
-                nodes=nodes,
-                frame_seq=frame.header.seq,
-            )
-        )
+        self._pub_nodes(nodes_message(result, header, task.task_id, task.prompt, frame.header.seq))
         now = time.monotonic()
         if now - self._last_overlay >= 1.0 / self.config.overlay_rate_hz:
             self._last_overlay = now

@@ -38,11 +38,11 @@ def visibility(
 ) -> float:
     """How well an instance is seen, in [0, 1]: area factor x truncation factor x distance factor.
 
-    Area saturates as ``1 - exp(-share / area_scale)``; each image border the box touches costs a
+    Area saturates as ``1 - exp(-share / area_scale_fraction_of_image)``; each image border the box touches costs a
     quarter of ``truncation_penalty``; distance falls off logistically around ``distance_half_m``. An
     instance without valid depth (``distance_m`` NaN) is beyond the sensor's range and counts as far.
     """
-    area = 1.0 - np.exp(-area_share / params.area_scale)
+    area = 1.0 - np.exp(-area_share / params.area_scale_fraction_of_image)
     truncation = 1.0 - params.truncation_penalty * borders_touched / 4.0
     if not np.isfinite(distance_m):
         return 0.0
@@ -147,8 +147,8 @@ class SimDetectorBackend:
         """A spurious mask: a disc around a random valid-depth pixel, cut to its depth band (one surface)."""
         params = self.params
         draw, noise = rng.random(), rng.standard_normal()
-        radius_frac, pick = rng.uniform(*params.hallucination_radius), rng.random()
-        if draw >= params.hallucination_rate or not valid.any():
+        radius_frac, pick = rng.uniform(*params.hallucination_radius_fraction_of_width), rng.random()
+        if draw >= params.hallucination_rate_per_frame or not valid.any():
             return None
         conf = float(
             np.clip(params.hallucination_conf_mean + params.hallucination_conf_std * noise, 0.0, 1.0)

@@ -155,7 +155,7 @@ class YoloeDetectorBackend:
             embeddings,
             conf_threshold,
             max_detections,
-            config.imgsz,
+            config.imgsz_px,
             config.iou_threshold,
             config.text_model_path,
         )

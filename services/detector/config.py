@@ -38,15 +38,19 @@ class YoloeConfig(StrictModel):
         description="a local MobileCLIP TorchScript text encoder (mobileclip_blt.ts) for prompts missing "
         "from text_embeddings_path; needs ultralytics' CLIP package",
     )
-    imgsz: int = Field(default=640, ge=32, le=4096, description="network input size (longest side), px")
+    imgsz_px: int = Field(
+        default=640, ge=32, le=4096, description="network input size (longest side; ultralytics' imgsz)"
+    )
     iou_threshold: float = Field(default=0.7, gt=0.0, le=1.0, description="NMS IoU threshold")
 
     @model_validator(mode="after")
     def _one_source_of_weights(self) -> YoloeConfig:
         if self.weights_path is not None and self.random_weights_yaml is not None:
             raise ValueError("set either yoloe.weights_path or yoloe.random_weights_yaml, not both")
-        if self.imgsz % 32:
-            raise ValueError(f"yoloe.imgsz must be a multiple of 32 (the network stride), got {self.imgsz}")
+        if self.imgsz_px % 32:
+            raise ValueError(
+                f"yoloe.imgsz_px must be a multiple of 32 (the network stride), got {self.imgsz_px}"
+            )
         return self
 
 
@@ -57,7 +61,7 @@ class SimDetectorConfig(StrictModel):
     ``conf_floor + (conf_ceiling - conf_floor) * r * v + noise``, where the relevance ``r`` is a logistic
     of the prompt-category text cosine and the visibility ``v`` multiplies pixel area, truncation at the
     image border and distance factors. Spurious masks on a random surface patch appear at
-    ``hallucination_rate`` per frame.
+    ``hallucination_rate_per_frame``.
     """
 
     seed: int = Field(default=0, ge=0, description="noise seed; the frame's seq picks the stream")
@@ -66,7 +70,7 @@ class SimDetectorConfig(StrictModel):
     )
     relevance_width: float = Field(default=0.05, gt=0.0, le=1.0, description="logistic width of relevance")
     detect_prob_max: float = Field(default=0.95, ge=0.0, le=1.0, description="detection probability ceiling")
-    area_scale: float = Field(
+    area_scale_fraction_of_image: float = Field(
         default=0.01, gt=0.0, le=1.0, description="image share at which the area factor reaches 1 - 1/e"
     )
     truncation_penalty: float = Field(
@@ -77,10 +81,12 @@ class SimDetectorConfig(StrictModel):
     conf_floor: float = Field(default=0.2, ge=0.0, le=1.0, description="confidence at zero relevance")
     conf_ceiling: float = Field(default=0.95, ge=0.0, le=1.0, description="confidence at full relevance")
     conf_noise_std: float = Field(default=0.06, ge=0.0, le=1.0, description="Gaussian confidence noise")
-    hallucination_rate: float = Field(default=0.02, ge=0.0, le=1.0, description="spurious masks per frame")
+    hallucination_rate_per_frame: float = Field(
+        default=0.02, ge=0.0, le=1.0, description="probability of a spurious mask in a frame"
+    )
     hallucination_conf_mean: float = Field(default=0.45, ge=0.0, le=1.0, description="their mean confidence")
     hallucination_conf_std: float = Field(default=0.12, ge=0.0, le=1.0, description="their confidence spread")
-    hallucination_radius: tuple[float, float] = Field(
+    hallucination_radius_fraction_of_width: tuple[float, float] = Field(
         default=(0.04, 0.12), description="their radius range, as a fraction of the image width"
     )
     hallucination_depth_band_m: float = Field(
@@ -93,9 +99,12 @@ class SimDetectorConfig(StrictModel):
             raise ValueError(
                 f"sim.conf_ceiling {self.conf_ceiling} is below sim.conf_floor {self.conf_floor}"
             )
-        low, high = self.hallucination_radius
+        low, high = self.hallucination_radius_fraction_of_width
         if not 0.0 < low <= high <= 1.0:
-            raise ValueError(f"sim.hallucination_radius must satisfy 0 < low <= high <= 1, got {low}, {high}")
+            raise ValueError(
+                "sim.hallucination_radius_fraction_of_width must satisfy 0 < low <= high <= 1, "
+                f"got {low}, {high}"
+            )
         return self
 
 

@@ -7,20 +7,17 @@ masks, and lifts each mask to the map frame with depth, intrinsics and pose (the
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-from sage.common.arrays import check_array
+from sage.common.geometry.rgbd import check_rgbd
+from sage.common.registry import BackendRegistry
 from sage.common.sim_truth import SimTruth
 
 from .config import DetectorConfig
 from .lifting import DetectionNode, detection_nodes, instance_maps, lift_semantic_pixels
-
-_RIGID_TOLERANCE = 1e-5
-
 
 @dataclass(frozen=True)
 class Detections2D:
@@ -97,11 +94,14 @@ class DetectorCore:
         """2D detections of ``prompt`` and their 3D nodes in the map frame.
 
         ``rgb`` uint8 HxWx3; ``depth`` float32 HxW metres (0, NaN, infinity and out-of-range values are
-        skipped, but a frame without a single finite depth is rejected); ``K`` float64 3x3 pinhole;
-        ``T_map_cam`` float64 4x4 rigid camera-to-map transform; ``seq`` the frame's sequence number
-        (seeds the sim backend). Raises ValueError naming what is malformed.
+        skipped) or uint16 millimetres; ``K`` float64 3x3 pinhole; ``T_map_cam`` float64 4x4 rigid
+        camera-to-map transform (the frame rule of :func:`~sage.common.geometry.rgbd.check_rgbd`);
+        ``seq`` the frame's sequence number (seeds the sim backend). Raises ValueError naming what is
+        malformed.
         """
-        self._check_frame(rgb, depth, K, T_map_cam, truth)
+        depth = check_rgbd(
+            rgb, depth, K, T_map_cam, None if truth is None else truth.instance_ids, self.config.min_image_px
+        )
         prompt = self._check_prompt(prompt)
         if isinstance(seq, bool) or not isinstance(seq, int | np.integer) or seq < 0:
             raise ValueError(f"seq must be a non-negative integer, got {seq!r}")
@@ -113,47 +113,6 @@ class DetectorCore:
         lifted = lift_semantic_pixels(depth, K, T_map_cam, ids, score_map, cfg.depth_min_m, cfg.depth_max_m)
         nodes = detection_nodes(lifted, cfg.voxel_size_m, cfg.cluster_tolerance_m, cfg.min_cluster_points)
         return DetectionResult(detections=detections, nodes=tuple(nodes))
-
-    def _check_frame(
-        self,
-        rgb: np.ndarray,
-        depth: np.ndarray,
-        K: np.ndarray,
-        T_map_cam: np.ndarray,
-        truth: SimTruth | None,
-    ) -> None:
-        check_array(rgb, "uint8", (None, None, 3), finite=False, what="rgb")
-        height, width = rgb.shape[:2]
-        if min(height, width) < self.config.min_image_px:
-            raise ValueError(
-                f"rgb is {width}x{height}; both sides must be at least {self.config.min_image_px} px"
-            )
-        check_array(depth, "float32", (height, width), finite=False, what="depth")
-        finite = np.isfinite(depth)
-        if not finite.any():
-            raise ValueError("depth has no finite value: every pixel is NaN or infinite")
-        if (depth[finite] < 0).any():
-            raise ValueError(
-                f"depth has {int((depth[finite] < 0).sum())} negative values; depth is metres >= 0"
-            )
-        check_array(K, "float64", (3, 3), finite=True, what="K")
-        if K[0, 0] <= 0 or K[1, 1] <= 0 or K[0, 1] != 0 or not np.array_equal(K[2], [0.0, 0.0, 1.0]):
-            raise ValueError(
-                f"K must be a pinhole matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, got {K.tolist()}"
-            )
-        check_array(T_map_cam, "float64", (4, 4), finite=True, what="T_map_cam")
-        rotation = T_map_cam[:3, :3]
-        if not np.array_equal(T_map_cam[3], [0.0, 0.0, 0.0, 1.0]):
-            raise ValueError(f"T_map_cam's last row must be [0, 0, 0, 1], got {T_map_cam[3].tolist()}")
-        if (
-            not np.allclose(rotation @ rotation.T, np.eye(3), atol=_RIGID_TOLERANCE)
-            or np.linalg.det(rotation) < 0
-        ):
-            raise ValueError("T_map_cam's rotation block is not a rotation (orthonormal with determinant +1)")
-        if truth is not None and truth.instance_ids.shape != (height, width):
-            raise ValueError(
-                f"truth.instance_ids has shape {truth.instance_ids.shape}, expected {(height, width)}"
-            )
 
     def _check_prompt(self, prompt: str) -> str:
         if not isinstance(prompt, str):
@@ -193,33 +152,21 @@ class DetectorCore:
         return detections
 
 
+DETECTOR_BACKENDS: BackendRegistry[DetectorConfig, [], DetectorBackend] = BackendRegistry("detector")
+"""Backend factories by config name; the real model imports torch and ultralytics only when chosen."""
+
+
+@DETECTOR_BACKENDS.register("sim")
 def _make_sim(config: DetectorConfig) -> DetectorBackend:
     from .backend_sim import SimDetectorBackend
 
     return SimDetectorBackend(config.sim, config.conf_threshold, config.max_detections, config.depth_max_m)
 
 
+@DETECTOR_BACKENDS.register("yoloe")
 def _make_yoloe(config: DetectorConfig) -> DetectorBackend:
     from .backend_yoloe import YoloeDetectorBackend
 
     return YoloeDetectorBackend.from_config(
         config.yoloe, config.device, config.conf_threshold, config.max_detections
     )
-
-
-DETECTOR_BACKENDS: dict[str, Callable[[DetectorConfig], DetectorBackend]] = {
-    "sim": _make_sim,
-    "yoloe": _make_yoloe,
-}
-"""Backend factories by config name; the real model imports torch and ultralytics only when chosen."""
-
-
-def make_detector_backend(config: DetectorConfig) -> DetectorBackend:
-    """Build the backend that ``config.backend`` names."""
-    try:
-        factory = DETECTOR_BACKENDS[config.backend]
-    except KeyError:
-        raise ValueError(
-            f"unknown detector backend {config.backend!r}; known: {sorted(DETECTOR_BACKENDS)}"
-        ) from None
-    return factory(config)

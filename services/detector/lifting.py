@@ -12,9 +12,10 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
+
+from sage.common.geometry.camera import backproject
+from sage.common.geometry.clustering import euclidean_clusters, voxel_downsample
+from sage.common.geometry.frames import camera_to_map
 
 
 class DetectionNode(NamedTuple):
@@ -33,23 +34,6 @@ class SemanticPoints:
     points: np.ndarray
     scores: np.ndarray
     instance_ids: np.ndarray
-
-
-def backproject(u: np.ndarray, v: np.ndarray, depth: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """Camera-frame points ``z K^-1 [u + 0.5, v + 0.5, 1]^T`` of pixels with depth ``z`` (thesis eq. 21, 22).
-
-    ``K`` is the pinhole matrix of eq. 21; the optical frame is x right, y down, z forward. Returns (n, 3).
-    """
-    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    z = depth.astype(np.float64)
-    x = (u + 0.5 - cx) / fx * z
-    y = (v + 0.5 - cy) / fy * z
-    return np.stack([x, y, z], axis=-1)
-
-
-def camera_to_map(points_cam: np.ndarray, T_map_cam: np.ndarray) -> np.ndarray:
-    """Apply ``T_map<-cam = [R t; 0 1]`` to camera-frame points, dropping the homogeneous 1 (eq. 23, 24)."""
-    return points_cam @ T_map_cam[:3, :3].T + T_map_cam[:3, 3]
 
 
 def valid_depth(depth: np.ndarray, depth_min_m: float, depth_max_m: float) -> np.ndarray:
@@ -89,18 +73,8 @@ def lift_semantic_pixels(
     """
     keep = (instance_ids > 0) & valid_depth(depth, depth_min_m, depth_max_m)
     v, u = np.nonzero(keep)
-    points = camera_to_map(backproject(u.astype(np.float64), v.astype(np.float64), depth[keep], K), T_map_cam)
+    points = camera_to_map(backproject(u, v, depth[keep], K), T_map_cam)
     return SemanticPoints(points=points, scores=score_map[keep], instance_ids=instance_ids[keep])
-
-
-def euclidean_clusters(points: np.ndarray, tolerance_m: float) -> np.ndarray:
-    """Connected components of the graph linking points closer than ``tolerance_m``; a label per point."""
-    if len(points) == 0:
-        return np.zeros(0, dtype=np.int64)
-    pairs = cKDTree(points).query_pairs(tolerance_m, output_type="ndarray")
-    n = len(points)
-    graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    return connected_components(graph, directed=False)[1]
 
 
 def largest_cluster(points: np.ndarray, voxel_size_m: float, tolerance_m: float) -> np.ndarray:
@@ -111,17 +85,10 @@ def largest_cluster(points: np.ndarray, voxel_size_m: float, tolerance_m: float)
     compared by their number of points. A mask that bleeds over the object's outline onto the wall or
     floor behind it yields a second, smaller cluster that is dropped (VLFM keeps the largest cluster too).
     """
-    cells = np.floor(points / voxel_size_m).astype(np.int64)
-    cells -= cells.min(axis=0)
-    extent = cells.max(axis=0) + 1
-    keys = (cells[:, 0] * extent[1] + cells[:, 1]) * extent[2] + cells[:, 2]  # one integer per voxel
-    _, voxel_of_point, counts = np.unique(keys, return_inverse=True, return_counts=True)
-    centroids = np.zeros((len(counts), 3))
-    np.add.at(centroids, voxel_of_point, points)
-    centroids /= counts[:, None]
-    labels = euclidean_clusters(centroids, tolerance_m)
-    points_per_label = np.bincount(labels, weights=counts)
-    return labels[voxel_of_point] == int(np.argmax(points_per_label))
+    voxels = voxel_downsample(points, voxel_size_m)
+    labels, _ = euclidean_clusters(voxels.centroids, tolerance_m)
+    points_per_label = np.bincount(labels, weights=voxels.counts)
+    return labels[voxels.voxel_of_point] == int(np.argmax(points_per_label))
 
 
 def detection_nodes(

@@ -5,17 +5,22 @@ description: >-
   detection graph node (centroid, mean confidence, instance id). Backends: yoloe (ultralytics YOLO-E
   with text prompts) or sim (sensor model on the simulator's instance ids).
 inputs:
-  - key: sage/<robot>/sensors/rgbd
+  - name: rgbd
+    key: sage/<robot>/sensors/rgbd
     message: sage.RGBDFrame
-    description: newest frame only (latest wins); the sim backend needs its truth field
-  - key: sage/<robot>/task/prompt
+    description: 'newest frame only (latest wins); replicas split the frames by seq (sage.common.replicas); the sim backend needs its truth field'
+  - name: prompt
+    key: sage/<robot>/task/prompt
     message: sage.TaskPrompt
-    description: current target prompt (latched); the zero-shot prompt is not used here
+    latched: true
+    description: current target prompt; the zero-shot prompt is not used here
 outputs:
-  - key: sage/<robot>/detector/nodes
+  - name: nodes
+    key: sage/<robot>/detector/nodes
     message: sage.NodeArray
     description: detection graph nodes of the frame (source detection, map-frame centroid, mean confidence)
-  - key: sage/<robot>/detector/overlay
+  - name: overlay
+    key: sage/<robot>/detector/overlay
     message: sage.Image
     description: JPEG of the frame with masks, boxes, labels and confidences, at overlay_rate_hz
 config:
@@ -37,21 +42,21 @@ config:
   yoloe.random_weights_yaml: {default: null, description: 'an ultralytics model yaml such as yoloe-11s-seg.yaml built with random weights: for tests and benchmarks only, its detections mean nothing'}
   yoloe.text_embeddings_path: {default: null, description: 'prompt embeddings precomputed with YOLOE.save_prompt_embeddings (.npz: embeddings (1, n, 512), names, model)'}
   yoloe.text_model_path: {default: null, description: a local MobileCLIP TorchScript text encoder (mobileclip_blt.ts) for prompts missing from text_embeddings_path; needs ultralytics' CLIP package}
-  yoloe.imgsz: {default: 640, description: 'network input size (longest side), px'}
+  yoloe.imgsz_px: {default: 640, description: 'network input size (longest side; ultralytics'' imgsz)'}
   yoloe.iou_threshold: {default: 0.7, description: NMS IoU threshold}
   sim.seed: {default: 0, description: noise seed; the frame's seq picks the stream}
   sim.relevance_midpoint: {default: 0.65, description: prompt-category cosine at which relevance is one half}
   sim.relevance_width: {default: 0.05, description: logistic width of relevance}
   sim.detect_prob_max: {default: 0.95, description: detection probability ceiling}
-  sim.area_scale: {default: 0.01, description: image share at which the area factor reaches 1 - 1/e}
+  sim.area_scale_fraction_of_image: {default: 0.01, description: 'image share at which the area factor reaches 1 - 1/e'}
   sim.truncation_penalty: {default: 0.4, description: visibility lost when the box touches all four image borders}
   sim.distance_half_m: {default: 6.0, description: distance of half visibility}
   sim.distance_width_m: {default: 0.75, description: logistic width of distance}
   sim.conf_floor: {default: 0.2, description: confidence at zero relevance}
   sim.conf_ceiling: {default: 0.95, description: confidence at full relevance}
   sim.conf_noise_std: {default: 0.06, description: Gaussian confidence noise}
-  sim.hallucination_rate: {default: 0.02, description: spurious masks per frame}
+  sim.hallucination_rate_per_frame: {default: 0.02, description: 'probability of a spurious mask in a frame'}
   sim.hallucination_conf_mean: {default: 0.45, description: their mean confidence}
   sim.hallucination_conf_std: {default: 0.12, description: their confidence spread}
-  sim.hallucination_radius: {default: [0.04, 0.12], description: their radius range, as a fraction of the image width}
+  sim.hallucination_radius_fraction_of_width: {default: [0.04, 0.12], description: 'their radius range, as a fraction of the image width'}
   sim.hallucination_depth_band_m: {default: 0.3, description: depth band around the seed pixel that the patch covers}

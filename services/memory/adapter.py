@@ -24,7 +24,6 @@ from sage.common.schemas import (
     Ack,
     CompressedRGBDFrame,
     Empty,
-    GraphNode,
     MemoryPath,
     MemoryQuery,
     MemoryReply,
@@ -36,20 +35,18 @@ from sage.common.text_encoder import shared_text_encoder
 from sage.common.transport import LatestSubscriber
 from sage.services.memory.config import MemoryConfig
 from sage.services.memory.core import MemoryCore
-from sage.services.memory.embedding import build_backend
+from sage.services.memory.embedding import MEMORY_BACKENDS
+from sage.services.memory.results import reply_message
 
 log = logging.getLogger(__name__)
 
 
 class MemoryServiceConfig(MemoryConfig):
-    """The memory core's config plus the service's loop rate."""
+    """The memory core's config plus where the service takes its frames from."""
 
     input: Literal["rgbd", "compressed"] = Field(
         default="rgbd",
         description="sensors/rgbd, or sensors/rgbd_compressed (lossless depth) for a remote memory",
-    )
-    integrate_rate_hz: float = Field(
-        default=2.0, gt=0.0, le=100.0, description="frames offered to the keyframe gate per second"
     )
 
 
@@ -59,23 +56,24 @@ class MemoryService(Service[MemoryServiceConfig]):
 
     def on_configure(self) -> None:
         text = shared_text_encoder()
-        self.core = MemoryCore(self.config, build_backend(self.config, text), text)
+        self.core = MemoryCore(self.config, MEMORY_BACKENDS.build(self.config, text), text)
         self._lock = threading.Lock()
         snap = self.config.snapshot
         if snap.directory is not None and snap.restore_on_start:
             with self._lock:
                 self.core.restore_latest(snap.directory)
-        t = self.transport
-        self._frames: LatestSubscriber[RGBDFrame] = LatestSubscriber("sensors/rgbd", self.metrics)
+        ports = self.ports
+        self._frames: LatestSubscriber[RGBDFrame]
         if self.config.input == "compressed":
-            t.subscribe("sensors/rgbd_compressed", CompressedRGBDFrame, self._on_compressed)
+            self._frames = LatestSubscriber(ports.manifest.input("rgbd").suffix, self.metrics)
+            ports.subscribe("compressed", self._on_compressed)
         else:
-            t.subscribe("sensors/rgbd", RGBDFrame, self._frames.offer)
-        t.serve("memory/query", MemoryQuery, self._query)
-        t.serve("memory/save", MemoryPath, self._save)
-        t.serve("memory/load", MemoryPath, self._load)
-        t.serve("memory/clear", Empty, self._clear)
-        t.serve("memory/stats", Empty, lambda _: self._stats())
+            self._frames = ports.latest("rgbd", RGBDFrame)
+        ports.serve("query", self._query)
+        ports.serve("save", self._save)
+        ports.serve("load", self._load)
+        ports.serve("clear", self._clear)
+        ports.serve("stats", self._stats_request)
         self._export_stats()
 
     def on_activate(self) -> None:
@@ -120,7 +118,7 @@ class MemoryService(Service[MemoryServiceConfig]):
                     frame.sim_truth(),
                 )
         except ValueError as exc:
-            self.metrics.message_rejected(self.transport.key("sensors/rgbd"), "invalid")
+            self.metrics.message_rejected(self.ports.input_key("rgbd"), "invalid")
             log.warning("frame %d not integrated: %s", frame.header.seq, exc)
             return
         if result.accepted:
@@ -153,25 +151,7 @@ class MemoryService(Service[MemoryServiceConfig]):
                 result = self.core.query(request.prompt, request.top_k, request.with_points)
         except ValueError as exc:
             raise SageError(ErrorCode.BAD_REQUEST, str(exc)) from exc
-        nodes = [
-            GraphNode(
-                id=n.id,
-                position=n.position,
-                score=min(1.0, max(0.0, n.score)),
-                source="memory",
-                observed=n.observed,
-                n_points=n.n_points,
-                s_mem=min(1.0, max(0.0, n.score)),
-            )
-            for n in result.nodes
-        ]
-        return MemoryReply(
-            prompt=request.prompt,
-            nodes=nodes,
-            points=result.points if request.with_points else None,
-            point_scores=result.point_scores if request.with_points else None,
-            latency_s=time.perf_counter() - start,
-        )
+        return reply_message(result, request.with_points, time.perf_counter() - start)
 
     def _snapshot_dir(self) -> Path:
         directory = self.config.snapshot.directory
@@ -206,6 +186,9 @@ class MemoryService(Service[MemoryServiceConfig]):
             self.core.clear()
         self._export_stats()
         return Ack(message="memory cleared")
+
+    def _stats_request(self, _: Empty) -> MemoryStats:
+        return self._stats()
 
     def _stats(self) -> MemoryStats:
         with self._lock:

@@ -22,57 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
-_CELL_BITS = 21
-_CELL_OFFSET = 1 << (_CELL_BITS - 1)
-
-
-def pack_cells(cells: np.ndarray) -> np.ndarray:
-    """Integer cell coordinates (N, 3) as one int64 each, ordered like (x, y, z) lexicographically.
-
-    Coordinates must lie within +-2^20 cells (31 km at a 3 cm leaf); packing makes ``np.unique`` a fast
-    one-dimensional sort instead of a row-wise one.
-    """
-    if cells.size and np.abs(cells).max() >= _CELL_OFFSET:
-        raise ValueError(f"cell coordinates beyond +-{_CELL_OFFSET} cannot be packed")
-    shifted = cells + _CELL_OFFSET
-    return (shifted[:, 0] << (2 * _CELL_BITS)) | (shifted[:, 1] << _CELL_BITS) | shifted[:, 2]
-
-
-def voxel_downsample(
-    points: np.ndarray, scores: np.ndarray, leaf_m: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Voxel-grid filter: (centroids (M, 3), mean scores (M,), leaf of each input point (N,)).
-
-    Leaves come out ordered by their integer coordinates, so the result does not depend on input order.
-    """
-    _, leaf_of_point, counts = np.unique(
-        pack_cells(np.floor(points / leaf_m).astype(np.int64)), return_inverse=True, return_counts=True
-    )
-    leaf_of_point = leaf_of_point.reshape(-1)
-    m = len(counts)
-    centroids = np.stack(
-        [np.bincount(leaf_of_point, weights=points[:, d], minlength=m) for d in range(3)], axis=1
-    )
-    mean_scores = np.bincount(leaf_of_point, weights=scores, minlength=m) / counts
-    return centroids / counts[:, None], mean_scores, leaf_of_point
-
-
-def euclidean_clusters(points: np.ndarray, tolerance_m: float) -> tuple[np.ndarray, int]:
-    """Thesis eq. 16: connected components of the graph linking points at most ``tolerance_m`` apart.
-
-    Returns the cluster label of each point and the number of clusters (labels 0..n-1).
-    """
-    n = len(points)
-    if n == 0:
-        return np.zeros(0, np.int64), 0
-    pairs = cKDTree(points).query_pairs(tolerance_m, output_type="ndarray")
-    graph = csr_matrix((np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    # each pair is stored once, as a directed edge: weak components are the undirected components
-    count, labels = connected_components(graph, directed=True, connection="weak")
-    return labels.astype(np.int64), int(count)
-
+from sage.common.geometry.clustering import euclidean_clusters, voxel_downsample
 
 def cluster_centroids(points: np.ndarray, labels: np.ndarray, n_clusters: int) -> np.ndarray:
     """Thesis eq. 17: the mean position of each cluster's points."""
@@ -169,7 +120,8 @@ def _cluster_group(
     max_points: int,
     percentile: float,
 ) -> _GroupClusters:
-    leaves, leaf_scores, leaf_of_input = voxel_downsample(points[inputs], scores[inputs], leaf_m)
+    leaves, counts, leaf_of_input = voxel_downsample(points[inputs], leaf_m)
+    leaf_scores = np.bincount(leaf_of_input, weights=scores[inputs], minlength=len(counts)) / counts
     labels, n = euclidean_clusters(leaves, tolerance_m)
     sizes = np.bincount(labels, minlength=n)
     kept = np.flatnonzero((sizes >= min_points) & (sizes <= max_points))

@@ -33,7 +33,9 @@ class TsdfConfig(StrictModel):
     voxel_size_m: float = Field(
         default=0.05, gt=0.002, le=0.5, description="voxel edge; the thesis used 10/512 m (0.0195 m)"
     )
-    block_resolution: Literal[8, 16] = Field(default=8, description="voxels per block edge")
+    block_resolution_voxels: Literal[8, 16] = Field(
+        default=8, description="voxels per block edge (Open3D's block_resolution)"
+    )
     block_count: int = Field(
         default=50_000,
         ge=16,
@@ -48,10 +50,10 @@ class TsdfConfig(StrictModel):
     )
     depth_min_m: float = Field(default=0.1, ge=0.0, le=10.0, description="nearer returns are ignored")
     depth_max_m: float = Field(default=5.0, gt=0.1, le=100.0, description="farther returns are ignored")
-    depth_scale: float = Field(
+    depth_units_per_m: float = Field(
         default=1000.0, gt=0.0, le=1e6, description="units per metre of uint16 depth images (1000: mm)"
     )
-    trunc_voxel_multiplier: float = Field(
+    truncation_voxels: float = Field(
         default=4.0, ge=1.0, le=32.0, description="TSDF truncation distance in voxels (OpenFusion: 4)"
     )
 
@@ -65,7 +67,7 @@ class TsdfConfig(StrictModel):
 
     @property
     def voxels_per_block(self) -> int:
-        return int(self.block_resolution) ** 3
+        return int(self.block_resolution_voxels) ** 3
 
 
 class KeyframeConfig(StrictModel):
@@ -210,6 +212,9 @@ class MemoryConfig(ServiceSettings):
         default="sim", pattern=r"^[a-z0-9_]{1,32}$", description="memory embedding backend (registry name)"
     )
     device: str = Field(default="CPU:0", description="Open3D device of the TSDF volume, CPU:0 or CUDA:0")
+    integrate_rate_hz: float = Field(
+        default=2.0, gt=0.0, le=100.0, description="frames offered to the keyframe gate per second"
+    )
     tsdf: TsdfConfig = Field(default_factory=TsdfConfig)
     keyframe: KeyframeConfig = Field(default_factory=KeyframeConfig)
     semantics: SemanticsConfig = Field(default_factory=SemanticsConfig)

@@ -40,7 +40,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sage.common.arrays import check_array
+from sage.common.geometry.camera import backproject
+from sage.common.geometry.frames import camera_to_map, rigid_inverse
+from sage.common.geometry.rgbd import check_rgbd
 from sage.common.schemas import MAX_PROMPT_CHARS
 from sage.common.sim_truth import SimTruth
 from sage.services.memory.association import associate
@@ -63,7 +65,6 @@ from sage.services.memory.volume import TsdfVolume
 
 log = logging.getLogger(__name__)
 
-MAX_IMAGE_SIDE_PX = 8192
 _COUNTERS = ("frames_received", "keyframes_integrated", "frames_skipped", "blocks_dropped")
 
 
@@ -108,7 +109,7 @@ class MemoryCore:
         """Integrate one RGB-D frame if it is a keyframe; raises ValueError for a malformed frame.
 
         ``rgb`` uint8 HxWx3; ``depth`` float32 metres (0, NaN or inf: no return) or uint16 in units of
-        ``1 / tsdf.depth_scale`` m; ``K`` float64 3x3; ``T_map_cam`` float64 4x4 camera-to-map.
+        ``1 / tsdf.depth_units_per_m`` m; ``K`` float64 3x3; ``T_map_cam`` float64 4x4 camera-to-map.
         """
         depth_m = self._validate_frame(rgb, depth, K, T_map_cam, stamp_s, truth)
         self._counters["frames_received"] += 1
@@ -124,7 +125,7 @@ class MemoryCore:
             return IntegrateResult(False, reason, blocks_used=self._volume.blocks_used)
         segments = self._embedder.segment(rgb, depth_m, K, truth)  # before any change: it may refuse
         self._check_segments(segments, depth_m.shape)
-        volume = self._volume.integrate(depth_m, K, _rigid_inverse(T_map_cam))
+        volume = self._volume.integrate(depth_m, K, rigid_inverse(T_map_cam))
         self._counters["blocks_dropped"] += volume.blocks_dropped
         new_regions, fused_regions = self._update_semantics(depth_m, K, T_map_cam, segments)
         self._keyframes.add(T_map_cam)
@@ -152,7 +153,7 @@ class MemoryCore:
     ) -> tuple[int, int]:
         """Steps 4 to 6 of the module docstring; returns (new regions, fused regions)."""
         rows, cols = np.nonzero(depth_m > 0.0)
-        points = _lift(rows, cols, depth_m[rows, cols], K, T_map_cam)
+        points = camera_to_map(backproject(cols, rows, depth_m[rows, cols], K), T_map_cam)
         buf, local, located = self._volume.locate(points)
         rows, cols, buf, local = rows[located], cols[located], buf[located], local[located]
         blocks, block_row = np.unique(buf, return_inverse=True)
@@ -309,7 +310,7 @@ class MemoryCore:
         tsdf_cfg = self._config.tsdf
         return MemoryState(
             voxel_size_m=float(tsdf_cfg.voxel_size_m),
-            block_resolution=int(tsdf_cfg.block_resolution),
+            block_resolution=int(tsdf_cfg.block_resolution_voxels),
             slots_per_block=self._slots.slots,
             embedding_dim=self._regions.dim,
             block_keys=keys,
@@ -333,7 +334,7 @@ class MemoryCore:
         tsdf_cfg = self._config.tsdf
         expected = {
             "voxel_size_m": float(tsdf_cfg.voxel_size_m),
-            "block_resolution": int(tsdf_cfg.block_resolution),
+            "block_resolution": int(tsdf_cfg.block_resolution_voxels),
             "slots_per_block": self._slots.slots,
             "embedding_dim": self._regions.dim,
         }
@@ -433,27 +434,19 @@ class MemoryCore:
         stamp_s: float,
         truth: SimTruth | None,
     ) -> np.ndarray:
-        """Check a frame at the boundary; returns depth in metres with out-of-range returns set to 0."""
-        if not isinstance(depth, np.ndarray) or depth.dtype not in (np.float32, np.uint16) or depth.ndim != 2:
-            raise ValueError(
-                f"depth must be a float32 (metres) or uint16 HxW array, got {getattr(depth, 'dtype', type(depth))} "
-                f"with shape {getattr(depth, 'shape', None)}"
-            )
-        height, width = depth.shape
-        if not (0 < height <= MAX_IMAGE_SIDE_PX and 0 < width <= MAX_IMAGE_SIDE_PX):
-            raise ValueError(f"depth is {width}x{height}; each side must be 1..{MAX_IMAGE_SIDE_PX} pixels")
-        check_array(rgb, "uint8", (height, width, 3), finite=False, what="rgb")
-        check_array(K, "float64", (3, 3), finite=True, what="K")
-        if K[0, 0] <= 0 or K[1, 1] <= 0 or K[0, 1] != 0 or np.any(K[2] != (0.0, 0.0, 1.0)) or K[1, 0] != 0:
-            raise ValueError(
-                f"K must be a pinhole matrix [[fx,0,cx],[0,fy,cy],[0,0,1]] with fx, fy > 0, got {K.tolist()}"
-            )
-        check_array(T_map_cam, "float64", (4, 4), finite=True, what="T_map_cam")
-        rotation = T_map_cam[:3, :3]
-        if np.abs(T_map_cam[3] - (0.0, 0.0, 0.0, 1.0)).max() > 1e-9:
-            raise ValueError(f"T_map_cam's last row must be [0, 0, 0, 1], got {T_map_cam[3].tolist()}")
-        if np.abs(rotation.T @ rotation - np.eye(3)).max() > 1e-4 or np.linalg.det(rotation) <= 0:
-            raise ValueError("T_map_cam's rotation part must be orthonormal with determinant +1")
+        """Check a frame at the boundary (:func:`check_rgbd`, the stamp, the truth's type); returns depth
+        in metres with non-finite and out-of-range returns set to 0."""
+        if truth is not None and not isinstance(truth, SimTruth):
+            raise ValueError(f"truth must be a SimTruth or None, got {type(truth).__name__}")
+        cfg = self._config.tsdf
+        depth_m = check_rgbd(
+            rgb,
+            depth,
+            K,
+            T_map_cam,
+            None if truth is None else truth.instance_ids,
+            depth_units_per_m=cfg.depth_units_per_m,
+        )
         if (
             isinstance(stamp_s, bool)
             or not isinstance(stamp_s, int | float)
@@ -461,21 +454,7 @@ class MemoryCore:
             or stamp_s < 0
         ):
             raise ValueError(f"stamp_s must be a finite number >= 0, got {stamp_s!r}")
-        if truth is not None:
-            if not isinstance(truth, SimTruth):
-                raise ValueError(f"truth must be a SimTruth or None, got {type(truth).__name__}")
-            if truth.instance_ids.shape != depth.shape:
-                raise ValueError(
-                    f"truth.instance_ids has shape {truth.instance_ids.shape}, depth {depth.shape}"
-                )
-        if depth.dtype == np.uint16:
-            depth_m = depth.astype(np.float32) / np.float32(self._config.tsdf.depth_scale)
-        else:
-            finite = depth[np.isfinite(depth)]
-            if finite.size and finite.min() < 0:
-                raise ValueError(f"depth must not be negative, found {float(finite.min())} m")
-            depth_m = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
-        cfg = self._config.tsdf
+        depth_m = np.where(np.isfinite(depth_m), depth_m, 0.0).astype(np.float32)
         depth_m[(depth_m < cfg.depth_min_m) | (depth_m > cfg.depth_max_m)] = 0.0
         return depth_m
 
@@ -504,24 +483,6 @@ class MemoryCore:
         if not math.isfinite(norm) or norm < 1e-6:
             raise ValueError("the query embedding must be finite and non-zero")
         return (embedding / norm).astype(np.float32)
-
-
-def _rigid_inverse(T: np.ndarray) -> np.ndarray:
-    inverse = np.eye(4)
-    inverse[:3, :3] = T[:3, :3].T
-    inverse[:3, 3] = -T[:3, :3].T @ T[:3, 3]
-    return inverse
-
-
-def _lift(
-    rows: np.ndarray, cols: np.ndarray, depth: np.ndarray, K: np.ndarray, T_map_cam: np.ndarray
-) -> np.ndarray:
-    """Map-frame points of pixels (row, col) at ``depth``: ``d K^-1 [u + 0.5, v + 0.5, 1]`` (pixel centres)."""
-    x = (cols + 0.5 - K[0, 2]) / K[0, 0] * depth
-    y = (rows + 0.5 - K[1, 2]) / K[1, 1] * depth
-    camera = np.stack([x, y, depth], axis=1)
-    # einsum, not @: numpy's BLAS matmul of an (N, 3) by a 3x3 costs ten times more here
-    return np.einsum("ij,nj->ni", T_map_cam[:3, :3], camera) + T_map_cam[:3, 3]
 
 
 def _majority_per_voxel(

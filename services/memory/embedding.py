@@ -8,18 +8,19 @@ by ``MemoryConfig.backend``.
 A real dense image-embedding backend (SEEM, or SAM masks with CLIP crop embeddings) implements
 ``segment`` from the RGB image alone (``truth`` is None on a robot) and comes with a text embedder of
 its own space, passed to :class:`~sage.services.memory.core.MemoryCore` as ``text_encoder``; it is
-registered with :func:`register_backend` under a new name. The only backend shipped is ``sim``
+registered in :data:`MEMORY_BACKENDS` under a new name. The only backend shipped is ``sim``
 (:mod:`sage.services.memory.sim_embedding`), which reads the simulator's instance ids.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
+from sage.common.registry import BackendRegistry
 from sage.common.sim_truth import SimTruth
 from sage.services.memory.config import MemoryConfig
 
@@ -89,33 +90,14 @@ class MemoryEmbeddingBackend(Protocol):
     ) -> SegmentSet: ...
 
 
-BackendFactory = Callable[[MemoryConfig, TextEmbedder], MemoryEmbeddingBackend]
-_REGISTRY: dict[str, BackendFactory] = {}
+MEMORY_BACKENDS: BackendRegistry[MemoryConfig, [TextEmbedder], MemoryEmbeddingBackend] = BackendRegistry(
+    "memory embedding"
+)
+"""Embedding backend factories by config name: ``MEMORY_BACKENDS.build(config, text_encoder)``."""
 
 
-def register_backend(name: str) -> Callable[[BackendFactory], BackendFactory]:
-    """Register a factory that builds a backend from the memory config and the prompt text embedder."""
+@MEMORY_BACKENDS.register("sim")
+def _make_sim(config: MemoryConfig, text_encoder: TextEmbedder) -> MemoryEmbeddingBackend:
+    from .sim_embedding import SimMemoryEmbedding
 
-    def add(factory: BackendFactory) -> BackendFactory:
-        if name in _REGISTRY:
-            raise ValueError(f"a memory embedding backend named {name!r} is already registered")
-        _REGISTRY[name] = factory
-        return factory
-
-    return add
-
-
-def backend_names() -> list[str]:
-    return sorted(_REGISTRY)
-
-
-def build_backend(config: MemoryConfig, text_encoder: TextEmbedder) -> MemoryEmbeddingBackend:
-    """The backend named by ``config.backend``."""
-    import sage.services.memory.sim_embedding  # noqa: F401 - registers the built-in "sim" backend
-
-    factory = _REGISTRY.get(config.backend)
-    if factory is None:
-        raise ValueError(
-            f"unknown memory embedding backend {config.backend!r}; known: {', '.join(backend_names())}"
-        )
-    return factory(config, text_encoder)
+    return SimMemoryEmbedding(config.sim, text_encoder)

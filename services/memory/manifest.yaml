@@ -5,31 +5,38 @@ description: >-
   retrieval, voxel downsampling, Euclidean clustering, 75th percentile score times log(size + 1)).
   Integrates keyframes only; snapshots itself to disk and restores the newest valid snapshot at start.
 inputs:
-  - key: sage/<robot>/sensors/rgbd
+  - name: rgbd
+    key: sage/<robot>/sensors/rgbd
     message: sage.RGBDFrame
-    description: RGB-D frames with intrinsics and camera pose; only new viewpoints (keyframes) are integrated (input rgbd)
-  - key: sage/<robot>/sensors/rgbd_compressed
+    description: RGB-D frames with intrinsics and camera pose; only new viewpoints (keyframes) are integrated (while input is rgbd)
+  - name: compressed
+    key: sage/<robot>/sensors/rgbd_compressed
     message: sage.CompressedRGBDFrame
-    description: the same frames with lossless depth, for a memory on another machine (input compressed)
+    description: the same frames with lossless depth, for a memory on another machine (while input is compressed)
 outputs: []
 queryables:
-  - key: sage/<robot>/memory/query
+  - name: query
+    key: sage/<robot>/memory/query
     request: sage.MemoryQuery
     reply: sage.MemoryReply
     description: prompt and top_k to memory graph nodes, best first, optionally with the semantic point cloud
-  - key: sage/<robot>/memory/save
+  - name: save
+    key: sage/<robot>/memory/save
     request: sage.MemoryPath
     reply: sage.Ack
     description: write a snapshot (empty path - the next one in snapshot.directory)
-  - key: sage/<robot>/memory/load
+  - name: load
+    key: sage/<robot>/memory/load
     request: sage.MemoryPath
     reply: sage.Ack
     description: replace the memory by a snapshot (empty path - the newest valid one in snapshot.directory)
-  - key: sage/<robot>/memory/clear
+  - name: clear
+    key: sage/<robot>/memory/clear
     request: sage.Empty
     reply: sage.Ack
     description: forget everything (the only way memory is emptied)
-  - key: sage/<robot>/memory/stats
+  - name: stats
+    key: sage/<robot>/memory/stats
     request: sage.Empty
     reply: sage.MemoryStats
     description: keyframes, blocks used and budget, regions, bytes held, device
@@ -39,13 +46,13 @@ config:
   backend: {default: sim, description: memory embedding backend (registry name)}
   device: {default: "CPU:0", description: Open3D device of the TSDF volume}
   tsdf.voxel_size_m: {default: 0.05, description: "voxel edge (thesis: 10/512 m = 0.0195 m)"}
-  tsdf.block_resolution: {default: 8, description: voxels per block edge (8 or 16)}
+  tsdf.block_resolution_voxels: {default: 8, description: 'voxels per block edge (Open3D''s block_resolution)'}
   tsdf.block_count: {default: 50000, description: block budget; memory for it is reserved at start}
   tsdf.integration_chunk_blocks: {default: 2048, description: blocks per Open3D integrate call (hash map headroom)}
   tsdf.depth_min_m: {default: 0.1, description: "nearer returns are ignored"}
   tsdf.depth_max_m: {default: 5.0, description: "farther returns are ignored"}
-  tsdf.depth_scale: {default: 1000.0, description: units per metre of uint16 depth}
-  tsdf.trunc_voxel_multiplier: {default: 4.0, description: truncation distance in voxels}
+  tsdf.depth_units_per_m: {default: 1000.0, description: 'units per metre of uint16 depth images (1000: mm)'}
+  tsdf.truncation_voxels: {default: 4.0, description: 'TSDF truncation distance in voxels (OpenFusion: 4)'}
   keyframe.translation_m: {default: 0.5, description: a keyframe is this far from every earlier one ...}
   keyframe.rotation_deg: {default: 30.0, description: ... or turned this much from it}
   semantics.slots_per_block: {default: 64, description: labelled voxels kept per block}

@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sage.common.schemas import GraphNode, MemoryReply
+
 
 @dataclass(frozen=True)
 class IntegrateResult:
@@ -63,6 +65,31 @@ class QueryResult:
     points: np.ndarray | None = None
     point_scores: np.ndarray | None = None
     point_node: np.ndarray | None = None
+
+
+def reply_message(result: QueryResult, with_points: bool, latency_s: float) -> MemoryReply:
+    """The ``memory/query`` reply for a result: what the adapter sends and the synchronous runner hands
+    the coordinator, so memory nodes take the same path in both run modes. Scores are clamped to [0, 1]
+    (eq. 19 normalised can overshoot by rounding)."""
+    nodes = [
+        GraphNode(
+            id=n.id,
+            position=n.position,
+            score=min(1.0, max(0.0, n.score)),
+            source="memory",
+            observed=n.observed,
+            n_points=n.n_points,
+            s_mem=min(1.0, max(0.0, n.score)),
+        )
+        for n in result.nodes
+    ]
+    return MemoryReply(
+        prompt=result.prompt,
+        nodes=nodes,
+        points=result.points if with_points else None,
+        point_scores=result.point_scores if with_points else None,
+        latency_s=latency_s,
+    )
 
 
 @dataclass(frozen=True)

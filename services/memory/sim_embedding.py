@@ -15,8 +15,8 @@ import hashlib
 import numpy as np
 
 from sage.common.sim_truth import SimTruth
-from sage.services.memory.config import MemoryConfig, SimEmbeddingConfig
-from sage.services.memory.embedding import SegmentSet, TextEmbedder, register_backend
+from sage.services.memory.config import SimEmbeddingConfig
+from sage.services.memory.embedding import SegmentSet, TextEmbedder
 
 
 class SimMemoryEmbedding:
@@ -128,8 +128,3 @@ def _touching_pairs(ids: np.ndarray) -> np.ndarray:
     both = np.concatenate(pairs)
     both = both[(both[:, 0] != both[:, 1]) & (both > 0).all(axis=1)]
     return np.unique(np.sort(both, axis=1), axis=0)
-
-
-@register_backend("sim")
-def _build(config: MemoryConfig, text_encoder: TextEmbedder) -> SimMemoryEmbedding:
-    return SimMemoryEmbedding(config.sim, text_encoder)

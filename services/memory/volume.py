@@ -46,7 +46,7 @@ class TsdfVolume:
     def __init__(self, config: TsdfConfig, device: str) -> None:
         self._config = config
         self._device = o3c.Device(device)
-        self.res = int(config.block_resolution)
+        self.res = int(config.block_resolution_voxels)
         self.voxels_per_block = self.res**3
         self.voxel_size = float(config.voxel_size_m)
         self.block_size = self.voxel_size * self.res
@@ -100,7 +100,7 @@ class TsdfVolume:
         intrinsic = o3c.Tensor.from_numpy(np.ascontiguousarray(K, dtype=np.float64))
         extrinsic = o3c.Tensor.from_numpy(np.ascontiguousarray(T_cam_map, dtype=np.float64))
         coords = self._grid.compute_unique_block_coordinates(
-            depth, intrinsic, extrinsic, 1.0, cfg.depth_max_m, cfg.trunc_voxel_multiplier
+            depth, intrinsic, extrinsic, 1.0, cfg.depth_max_m, cfg.truncation_voxels
         ).numpy()
         coords = coords[np.lexsort(coords.T[::-1])]
         _, found = self._find(coords)
@@ -120,7 +120,7 @@ class TsdfVolume:
         for start in range(0, len(coords), chunk):
             part = o3c.Tensor.from_numpy(np.ascontiguousarray(coords[start : start + chunk]))
             self._grid.integrate(
-                part, depth, intrinsic, extrinsic, 1.0, cfg.depth_max_m, cfg.trunc_voxel_multiplier
+                part, depth, intrinsic, extrinsic, 1.0, cfg.depth_max_m, cfg.truncation_voxels
             )
         return VolumeIntegration(len(coords), int(new.size) - dropped, dropped)
 
@@ -157,7 +157,7 @@ class TsdfVolume:
         flat = buf * self.voxels_per_block + local
         tsdf = self._flat("tsdf")[flat]
         weight = self._flat("weight")[flat]
-        return (weight > 0.0) & (np.abs(tsdf) * self._config.trunc_voxel_multiplier <= 1.0)
+        return (weight > 0.0) & (np.abs(tsdf) * self._config.truncation_voxels <= 1.0)
 
     def surface_points(self) -> np.ndarray:
         """Centres of all surface voxels (for inspection and tests; the query path does not use it)."""

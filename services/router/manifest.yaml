@@ -4,8 +4,5 @@ description: >-
   zenoh.mode router and zenoh.listen ["tcp/127.0.0.1:7447"] (clients connect there).
 inputs: []
 outputs: []
-queryables:
-  - key: sage/<robot>/health/router/<instance>
-    request: sage.Empty
-    reply: sage.ServiceHealth
+queryables: []
 config: {}

@@ -15,7 +15,7 @@ from sage.common.config import ServiceSettings
 from sage.common.schemas import Header, RGBDFrame, Similarity, TaskPrompt
 from sage.common.service import Service
 from sage.services.scorer.config import ScorerConfig
-from sage.services.scorer.core import ScorerCore, make_scorer_backend
+from sage.services.scorer.core import SCORER_BACKENDS, ScorerCore
 
 log = logging.getLogger(__name__)
 
@@ -25,13 +25,13 @@ class ScorerService(Service[ScorerConfig]):
     config_model: ClassVar[type[ServiceSettings]] = ScorerConfig
 
     def on_configure(self) -> None:
-        self.core = ScorerCore(self.config, make_scorer_backend(self.config))
+        self.core = ScorerCore(self.config, SCORER_BACKENDS.build(self.config))
         self._task: TaskPrompt | None = None
         self._lock = threading.Lock()
-        t = self.transport
-        self._frames = t.latest("sensors/rgbd", RGBDFrame)
-        t.subscribe("task/prompt", TaskPrompt, self._on_prompt, fetch_latched=True)
-        self._publish = t.publisher("scorer/similarity")
+        ports = self.ports
+        self._frames = ports.latest("rgbd", RGBDFrame)
+        ports.subscribe("prompt", self._on_prompt)
+        self._publish = ports.publisher("similarity")
         self._seq = 0
 
     def on_activate(self) -> None:
@@ -62,7 +62,7 @@ class ScorerService(Service[ScorerConfig]):
             with self.metrics.stage("score"):
                 values = self.core.score(frame.rgb, task.prompts, frame.sim_truth())
         except ValueError as exc:
-            self.metrics.message_rejected(self.transport.key("sensors/rgbd"), "invalid")
+            self.metrics.message_rejected(self.ports.input_key("rgbd"), "invalid")
             log.warning("frame %d not scored: %s", frame.header.seq, exc)
             return
         self._seq += 1

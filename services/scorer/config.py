@@ -51,7 +51,7 @@ class SimScorerConfig(StrictModel):
     """
 
     seed: int = Field(default=0, ge=0, description="noise seed; the frame's content picks the stream")
-    centre_sigma: float = Field(
+    centre_sigma_fraction_of_half_diagonal: float = Field(
         default=0.5,
         gt=0.0,
         le=10.0,

@@ -7,12 +7,13 @@ same checks. One call is one frame: the runtime times it as the unit of work.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
 
 from sage.common.arrays import check_array
+from sage.common.registry import BackendRegistry
 from sage.common.sim_truth import SimTruth
 
 from .config import ScorerConfig
@@ -81,28 +82,19 @@ class ScorerCore:
         return list(prompts)
 
 
+SCORER_BACKENDS: BackendRegistry[ScorerConfig, [], ScorerBackend] = BackendRegistry("scorer")
+"""Backend factories by config name; the real models import torch only when chosen."""
+
+
+@SCORER_BACKENDS.register("sim")
 def _make_sim(config: ScorerConfig) -> ScorerBackend:
     from .backend_sim import SimScorerBackend
 
     return SimScorerBackend(config.sim)
 
 
+@SCORER_BACKENDS.register("blip2")
 def _make_blip2(config: ScorerConfig) -> ScorerBackend:
     from .backend_blip2 import Blip2ScorerBackend
 
     return Blip2ScorerBackend.from_config(config.blip2, config.device)
-
-
-SCORER_BACKENDS: dict[str, Callable[[ScorerConfig], ScorerBackend]] = {"sim": _make_sim, "blip2": _make_blip2}
-"""Backend factories by config name; the real models import torch only when chosen."""
-
-
-def make_scorer_backend(config: ScorerConfig) -> ScorerBackend:
-    """Build the backend that ``config.backend`` names."""
-    try:
-        factory = SCORER_BACKENDS[config.backend]
-    except KeyError:
-        raise ValueError(
-            f"unknown scorer backend {config.backend!r}; known: {sorted(SCORER_BACKENDS)}"
-        ) from None
-    return factory(config)

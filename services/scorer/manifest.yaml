@@ -4,14 +4,18 @@ description: >-
   zero-shot value-map prompt), one value per prompt with the frame's pose and stamp (thesis 3.2).
   Backends: blip2 (BLIP-2 ITC, max over Q-Former queries) or sim (sensor model on the simulator's truth).
 inputs:
-  - key: sage/<robot>/sensors/rgbd
+  - name: rgbd
+    key: sage/<robot>/sensors/rgbd
     message: sage.RGBDFrame
     description: newest frame only (latest wins); the sim backend needs its truth field
-  - key: sage/<robot>/task/prompt
+  - name: prompt
+    key: sage/<robot>/task/prompt
     message: sage.TaskPrompt
-    description: current target prompt and optional zero-shot prompt (latched)
+    latched: true
+    description: current target prompt and optional zero-shot prompt
 outputs:
-  - key: sage/<robot>/scorer/similarity
+  - name: similarity
+    key: sage/<robot>/scorer/similarity
     message: sage.Similarity
     description: one cosine similarity per prompt, with the frame's camera pose, stamp and seq
 config:
@@ -26,7 +30,7 @@ config:
   blip2.dtype: {default: auto, description: weights dtype; auto is float16 on CUDA and float32 on the CPU}
   blip2.max_text_tokens: {default: 35, description: text token budget; LAVIS truncates ITC text at 35 tokens}
   sim.seed: {default: 0, description: noise seed; the frame's content picks the stream}
-  sim.centre_sigma: {default: 0.5, description: 'width of the centre weighting, as a fraction of the half image diagonal'}
+  sim.centre_sigma_fraction_of_half_diagonal: {default: 0.5, description: 'width of the centre weighting, as a fraction of the half image diagonal'}
   sim.share_exponent: {default: 0.5, description: pixel shares enter the mix raised to this power}
   sim.background_text: {default: walls and floor, description: what pixels of no labelled instance show}
   sim.room_weight: {default: 0.25, description: weight of the room-type embedding}

@@ -24,6 +24,7 @@ from pydantic import Field, model_validator
 from sage.common.config import ServiceSettings
 from sage.common.errors import ErrorCode, SageError
 from sage.common.frame_compression import compress_rgbd
+from sage.common.scene import MeshData, Scene, load_meshes, load_scene, mesh_files
 from sage.common.schemas import (
     Ack,
     CameraIntrinsics,
@@ -43,8 +44,6 @@ from sage.common.service import Service
 from sage.services.sim.clock import ClockPacer, PacingConfig, SimTimer
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore
-from sage.services.sim.generator import generate_scene
-from sage.services.sim.scene import load_meshes, load_scene, mesh_files
 
 log = logging.getLogger(__name__)
 
@@ -53,8 +52,12 @@ class SimServiceConfig(ServiceSettings):
     """The simulator service: which scene, how fast, and the simulator's own parameters."""
 
     sim: SimConfig = Field(default_factory=SimConfig)
-    scene_dir: str | None = Field(default=None, description="scene directory; None: generate from scene_seed")
-    scene_seed: int = Field(default=0, ge=0, description="seed of the generated scene when scene_dir is None")
+    scene_dir: str | None = Field(
+        default=None, description="scene directory; None: `sage run sim` generates the home of scene_seed"
+    )
+    scene_seed: int = Field(
+        default=0, ge=0, description="seed of the home `sage run sim` generates when scene_dir is None"
+    )
     seed: int = Field(default=0, ge=0, description="seed of the start pose and the sensor noise")
     time_scale: float = Field(
         default=1.0, gt=0.0, le=50.0, description="sim seconds per wall second, at most (see pacing)"
@@ -94,39 +97,53 @@ class SimServiceConfig(ServiceSettings):
 
 
 class SimService(Service[SimServiceConfig]):
+    """Simulates the scene in ``scene_dir``; scene generation belongs to the top layer (:meth:`load_scene`)."""
+
     name: ClassVar[str] = "sim"
     config_model: ClassVar[type[ServiceSettings]] = SimServiceConfig
 
+    def load_scene(self) -> tuple[Scene, dict[str, MeshData] | None]:
+        """The scene to simulate and its meshes (None: it has no mesh parts).
+
+        This service only reads scene directories; ``sage run sim`` registers a subclass
+        (``sage.scenes.service``) that generates the home of ``scene_seed`` when ``scene_dir`` is None.
+        """
+        scene_dir = self.config.scene_dir
+        if not scene_dir:
+            raise SageError(
+                ErrorCode.INVALID,
+                "sim: no scene_dir; set one, or start the service with `sage run sim`, which generates the "
+                "home of scene_seed",
+            )
+        scene = load_scene(scene_dir)
+        return scene, load_meshes(scene, scene_dir) if mesh_files(scene) else None
+
     def on_configure(self) -> None:
         cfg = self.config
-        if cfg.scene_dir:
-            scene = load_scene(cfg.scene_dir)
-            meshes = load_meshes(scene, cfg.scene_dir) if mesh_files(scene) else None
-        else:
-            scene, meshes = generate_scene(cfg.scene_seed), None
+        scene, meshes = self.load_scene()
         self.core = SimCore(scene, cfg.sim, cfg.seed, meshes)
         self._lock = threading.Lock()
         cam = cfg.sim.camera
         self._intrinsics = CameraIntrinsics.from_K(self.core.K, cam.width_px, cam.height_px)
         self._seq = {"rgbd": 0, "occupancy": 0, "pose": 0}
-        t = self.transport
-        self._pub_rgbd = t.publisher("sensors/rgbd")
-        self._pub_compressed = t.publisher("sensors/rgbd_compressed")
+        ports = self.ports
+        self._pub_rgbd = ports.publisher("rgbd")
+        self._pub_compressed = ports.publisher("compressed")
         self._last_compressed_s = -math.inf
-        self._pub_map = t.publisher("map/occupancy")
-        self._pub_pose = t.publisher("state/pose")
-        t.serve("nav/goto", NavGoal, self._goto)
-        t.serve("nav/spin", NavSpin, self._spin)
-        t.serve("nav/cancel", NavCancel, self._cancel)
+        self._pub_map = ports.publisher("occupancy")
+        self._pub_pose = ports.publisher("pose")
+        ports.serve("goto", self._goto)
+        ports.serve("spin", self._spin)
+        ports.serve("cancel", self._cancel)
         self._requests: dict[str, int] = {}
         self._pacer = ClockPacer(cfg.pacing)
         for stream in cfg.pacing.follow:
-            t.subscribe(stream, Message, functools.partial(self._on_followed, stream))
+            ports.subscribe_configured(stream, functools.partial(self._on_followed, stream))
             self._count_held(stream, 0.0)  # exported from the start, so dashboards see a zero
         self._held_by: list[str] = []
         publish_rates = {
             "camera": cfg.sim.camera.rate_hz,
-            "map": max(cfg.sim.mapping.rate_hz, 0.5),
+            "map": cfg.sim.mapping.publish_rate_hz,
             "pose": cfg.pose_rate_hz,
         }
         self._timers = {name: SimTimer(rate) for name, rate in publish_rates.items()}

@@ -66,6 +66,12 @@ class MappingConfig(_Section):
     pose_noise_std_m: float = _f(0.0, "position noise of the pose each scan is put at", ge=0.0, le=1.0)
     pose_noise_std_rad: float = _f(0.0, "heading noise of the pose each scan is put at", ge=0.0, le=1.0)
 
+    @property
+    def publish_rate_hz(self) -> float:
+        """How often the map goes out (sim time): the scan rate, but at least 0.5 Hz so a map that is
+        only updated by hand still reaches its consumers."""
+        return max(self.rate_hz, 0.5)
+
     @model_validator(mode="after")
     def _within_clamp(self) -> MappingConfig:
         if self.log_odds_miss < self.log_odds_min or self.log_odds_hit > self.log_odds_max:
@@ -84,14 +90,22 @@ class BaseConfig(_Section):
 
 
 class NavigationConfig(_Section):
-    """navigate_to_pose and spin: planner, costmap and controller parameters (Nav2-like)."""
+    """navigate_to_pose and spin: planner, costmap and controller parameters (Nav2-like).
 
-    inflation_padding_m: float = _f(0.05, "added to the base radius for the lethal zone", ge=0.0, le=1.0)
-    inflation_radius_m: float = _f(
-        0.55, "clearance where the inflation cost has decayed away", gt=0.0, le=5.0
+    The planner's path cost (``path_cost_*``) is the simulated navigator's own; the coordinator's
+    ``costmap`` that ranks goals is a different quantity (docs/concepts.md, "Traversal cost").
+    """
+
+    lethal_padding_m: float = _f(0.05, "added to the base radius for the lethal zone", ge=0.0, le=1.0)
+    path_cost_radius_m: float = _f(
+        0.55, "clearance beyond which a cell costs what free space costs", gt=0.0, le=5.0
     )
-    cost_scaling_per_m: float = _f(6.0, "exponential decay rate of the inflation cost", gt=0.0, le=100.0)
-    inflation_cost_weight: float = _f(6.0, "extra cost per metre right at the lethal zone", ge=0.0, le=1000.0)
+    path_cost_decay_per_m: float = _f(
+        6.0, "exponential decay rate of the extra cost per metre near obstacles", gt=0.0, le=100.0
+    )
+    path_cost_weight: float = _f(
+        6.0, "extra cost per metre right at the lethal zone, relative to free space", ge=0.0, le=1000.0
+    )
     unknown_traversable: bool = Field(
         default=True, description="plan through unknown cells (Nav2 allow_unknown) at unknown_cost"
     )
@@ -120,8 +134,8 @@ class NavigationConfig(_Section):
 
     @model_validator(mode="after")
     def _radius_order(self) -> NavigationConfig:
-        if self.inflation_radius_m <= self.inflation_padding_m:
-            raise ValueError("inflation_radius_m must exceed inflation_padding_m")
+        if self.path_cost_radius_m <= self.lethal_padding_m:
+            raise ValueError("path_cost_radius_m must exceed lethal_padding_m")
         return self
 
 
@@ -158,43 +172,3 @@ class SimConfig(StrictModel):
         le=256,
         description="Open3D ray-casting threads; 0: all cores (fastest alone, wasteful beside other services)",
     )
-
-
-class GeneratorConfig(_Section):
-    """Procedural homes (DESIGN.md 5.1): size, structure, and the checks every scene must pass."""
-
-    min_rooms: int = Field(default=3, ge=3, le=12, description="fewest rooms, hallway included")
-    max_rooms: int = Field(default=8, ge=3, le=12, description="most rooms, hallway included")
-    min_area_m2: float = _f(40.0, "smallest floor area", gt=10.0)
-    max_area_m2: float = _f(200.0, "largest floor area", gt=10.0, le=2000.0)
-    wall_thickness_m: float = _f(0.1, "wall thickness", gt=0.01, le=0.5)
-    wall_height_m: float = _f(2.5, "wall and ceiling height", gt=1.5, le=6.0)
-    door_width_m: float = _f(0.9, "width of door openings", gt=0.5, le=3.0)
-    door_clearance_m: float = _f(0.9, "kept free of furniture in front of doors", ge=0.0, le=3.0)
-    hallway_width_range_m: tuple[float, float] = Field(
-        default=(1.25, 1.6), description="hallway widths drawn from"
-    )
-    min_room_side_m: float = _f(2.2, "shortest room side", gt=1.0, le=10.0)
-    robot_radius_m: float = _f(0.18, "base radius the home must admit", gt=0.01, le=2.0)
-    passage_margin_m: float = _f(
-        0.1, "free space stays connected for a base this much wider per side", ge=0.0, le=1.0
-    )
-    body_height_m: float = _f(1.0, "geometry below this height is an obstacle", gt=0.1, le=3.0)
-    reach_distance_m: float = _f(1.0, "every object reachable this close", gt=0.0, le=10.0)
-    grid_resolution_m: float = _f(0.05, "cell size of the checks' grid", gt=0.005, le=0.5)
-    max_layout_attempts: int = Field(default=100, ge=1, description="layouts drawn before giving up")
-    placement_attempts: int = Field(default=12, ge=1, description="tries per object before it is left out")
-
-    @model_validator(mode="after")
-    def _ranges(self) -> GeneratorConfig:
-        if self.min_rooms > self.max_rooms:
-            raise ValueError(f"min_rooms {self.min_rooms} exceeds max_rooms {self.max_rooms}")
-        if self.min_area_m2 > self.max_area_m2:
-            raise ValueError(f"min_area_m2 {self.min_area_m2} exceeds max_area_m2 {self.max_area_m2}")
-        lo, hi = self.hallway_width_range_m
-        if not 0.0 < lo <= hi or lo < self.door_width_m + 0.3:
-            raise ValueError(
-                f"hallway_width_range_m {self.hallway_width_range_m} must be ordered and leave room for a "
-                f"{self.door_width_m} m door at the hallway's end"
-            )
-        return self

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sage.common.scene import MeshData, Scene
 from sage.common.sim_truth import SimTruth
 from sage.services.sim.config import SimConfig
 from sage.services.sim.grid import GridSpec
@@ -32,7 +33,6 @@ from sage.services.sim.navgrid import components
 from sage.services.sim.navigation import ActionStatus, Navigator, wrap_angle
 from sage.services.sim.raycast import SceneRaycaster
 from sage.services.sim.render import RgbdRenderer, camera_pose
-from sage.services.sim.scene import MeshData, Scene
 
 log = logging.getLogger(__name__)
 
@@ -165,7 +165,7 @@ class SimCore:
         """A navigable cell with room for the planner's safety padding, in the largest such region."""
         gt, nav = self.ground_truth, self.config.navigation
         roomy = gt.navigable & (
-            gt.clearance_m >= self.config.base.radius_m + nav.inflation_padding_m + gt.grid.resolution_m
+            gt.clearance_m >= self.config.base.radius_m + nav.lethal_padding_m + gt.grid.resolution_m
         )
         labels, count = components(roomy)
         if count == 0:

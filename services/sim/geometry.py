@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sage.common.scene import MeshData, Part, Scene, SceneObject, Wall, polygon_area
 from sage.services.sim.grid import GridSpec
-from sage.services.sim.scene import MeshData, Part, Scene, SceneObject, Wall, polygon_area
 
 CYLINDER_SEGMENTS = 24
 WALL_COLOR_RGB = (0.86, 0.85, 0.82)

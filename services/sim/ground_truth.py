@@ -18,11 +18,11 @@ import numpy as np
 from matplotlib.path import Path as PolygonPath
 from scipy import ndimage
 
+from sage.common.scene import MeshData, Room, Scene
 from sage.services.sim.config import BaseConfig, GroundTruthConfig
 from sage.services.sim.geometry import Solid, footprint_window, paint_footprint, rasterize, scene_solids
 from sage.services.sim.grid import GridSpec
 from sage.services.sim.navgrid import clearance_m, grid_graph, navigable_mask, near_mask
-from sage.services.sim.scene import MeshData, Room, Scene
 
 
 @dataclass(frozen=True)

@@ -5,28 +5,47 @@ description: >-
   differential-drive base that serves navigate_to_pose and spin on that map, and the scene's ground
   truth for evaluation. A robot bridge or another simulator replaces it by publishing the same messages.
 inputs:
-  - key: sage/<robot>/nav/goto
-    message: sage.NavGoal
-    description: 'queryable: drive to (x, y), then turn to yaw if given; replies sage.NavResult (succeeded, failed with a reason, timeout, canceled)'
-  - key: sage/<robot>/nav/spin
-    message: sage.NavSpin
-    description: 'queryable: turn in place by angle_rad; replies sage.NavResult'
-  - key: sage/<robot>/nav/cancel
-    message: sage.NavCancel
-    description: 'queryable: cancel the goto or spin started by request_id (its reply then says canceled)'
+  - name: similarity
+    key: sage/<robot>/scorer/similarity
+    message: sage.Similarity
+    description: 'header stamps of the frames scored; while pacing.follow lists it, sim time waits for it (clock.py)'
+  - name: detections
+    key: sage/<robot>/detector/nodes
+    message: sage.NodeArray
+    description: 'header stamps of the frames detected; while pacing.follow lists it, sim time waits for it (clock.py)'
 outputs:
-  - key: sage/<robot>/sensors/rgbd
+  - name: rgbd
+    key: sage/<robot>/sensors/rgbd
     message: sage.RGBDFrame
     description: RGB uint8, depth float32 metres (0 no return), K, camera pose in the map frame, and the simulator's instance ids as truth, at sim.camera.rate_hz
-  - key: sage/<robot>/map/occupancy
+  - name: occupancy
+    key: sage/<robot>/map/occupancy
     message: sage.OccupancyGrid
     description: the SLAM map (int8 -1 unknown, 0 free, 100 occupied) at sim.mapping.resolution_m, at sim.mapping.rate_hz
-  - key: sage/<robot>/state/pose
+  - name: pose
+    key: sage/<robot>/state/pose
     message: sage.PoseStamped
     description: the base pose in the map frame, at pose_rate_hz
-  - key: sage/<robot>/sensors/rgbd_compressed
+  - name: compressed
+    key: sage/<robot>/sensors/rgbd_compressed
     message: sage.CompressedRGBDFrame
     description: the same frames with lossless depth (uint16 mm) and PNG or JPEG colour, for a remote memory, at compressed_rate_hz (off by default)
+queryables:
+  - name: goto
+    key: sage/<robot>/nav/goto
+    request: sage.NavGoal
+    reply: sage.NavResult
+    description: 'drive to (x, y), then turn to yaw if given; replies succeeded, failed with a reason, timeout or canceled'
+  - name: spin
+    key: sage/<robot>/nav/spin
+    request: sage.NavSpin
+    reply: sage.NavResult
+    description: turn in place by angle_rad
+  - name: cancel
+    key: sage/<robot>/nav/cancel
+    request: sage.NavCancel
+    reply: sage.Ack
+    description: 'cancel the goto or spin started by request_id (its reply then says canceled)'
 config:
   sim.camera.width_px: {default: 320, description: 'image width'}
   sim.camera.height_px: {default: 240, description: 'image height'}
@@ -56,10 +75,10 @@ config:
   sim.base.max_linear_speed_mps: {default: 0.5, description: 'forward speed limit'}
   sim.base.max_angular_speed_radps: {default: 1.5, description: 'turn rate limit'}
   sim.base.control_period_s: {default: 0.05, description: 'longest integration and collision-check sub-step'}
-  sim.navigation.inflation_padding_m: {default: 0.05, description: 'added to the base radius for the lethal zone'}
-  sim.navigation.inflation_radius_m: {default: 0.55, description: 'clearance where the inflation cost has decayed away'}
-  sim.navigation.cost_scaling_per_m: {default: 6.0, description: 'exponential decay rate of the inflation cost'}
-  sim.navigation.inflation_cost_weight: {default: 6.0, description: 'extra cost per metre right at the lethal zone'}
+  sim.navigation.lethal_padding_m: {default: 0.05, description: 'added to the base radius for the lethal zone'}
+  sim.navigation.path_cost_radius_m: {default: 0.55, description: 'clearance beyond which a cell costs what free space costs'}
+  sim.navigation.path_cost_decay_per_m: {default: 6.0, description: 'exponential decay rate of the extra cost per metre near obstacles'}
+  sim.navigation.path_cost_weight: {default: 6.0, description: 'extra cost per metre right at the lethal zone, relative to free space'}
   sim.navigation.unknown_traversable: {default: true, description: 'plan through unknown cells (Nav2 allow_unknown) at unknown_cost'}
   sim.navigation.unknown_cost: {default: 2.0, description: 'cost per metre of unknown cells relative to free ones'}
   sim.navigation.planner_goal_tolerance_m: {default: 0.5, description: 'a goal in an obstacle moves to the nearest reachable cell this close'}
@@ -78,8 +97,8 @@ config:
   sim.ground_truth.margin_m: {default: 1.0, description: 'grid extent beyond the scene bounds'}
   sim.start_pose: {default: null, description: '(x_m, y_m, yaw_rad) at reset; null: seeded random'}
   sim.raycast_threads: {default: 1, description: 'Open3D ray-casting threads; 0: all cores (fastest alone, wasteful beside other services)'}
-  scene_dir: {default: null, description: 'scene directory; None: generate from scene_seed'}
-  scene_seed: {default: 0, description: 'seed of the generated scene when scene_dir is None'}
+  scene_dir: {default: null, description: 'scene directory; None: `sage run sim` generates the home of scene_seed'}
+  scene_seed: {default: 0, description: 'seed of the home `sage run sim` generates when scene_dir is None'}
   seed: {default: 0, description: 'seed of the start pose and the sensor noise'}
   time_scale: {default: 1.0, description: 'sim seconds per wall second, at most (see pacing)'}
   pacing.follow: {default: [scorer/similarity, detector/nodes], description: 'keys whose header stamps pace the clock; []: wall-clock time only'}

@@ -1,8 +1,8 @@
 """navigate_to_pose and spin for a differential-drive base (DESIGN.md 5.4), Nav2-like.
 
 * **Costmap** from the SLAM map: occupied cells are lethal out to the base radius plus a padding;
-  beyond, the cost per metre decays exponentially to 1 at ``inflation_radius_m`` (Nav2's inflation
-  layer). Unknown cells are traversable at ``unknown_cost`` per metre (Nav2's ``allow_unknown``), or
+  beyond, the cost per metre decays exponentially to 1 at ``path_cost_radius_m`` (like Nav2's inflation
+  layer; the coordinator's own goal-ranking costmap is a different quantity). Unknown cells are traversable at ``unknown_cost`` per metre (Nav2's ``allow_unknown``), or
   not at all: the robot plans on the map it has built, and goals at frontiers lie next to unknown space.
 * **Planner**: Dijkstra over the 8-connected costmap (the A* special case with a zero heuristic, run
   vectorised in scipy over the whole grid in one call). A goal in a lethal cell moves to the nearest
@@ -78,11 +78,11 @@ def build_costmap(occupancy: np.ndarray, grid: GridSpec, base: BaseConfig, nav: 
         )
     occupied = occupancy == OCCUPIED
     clearance = clearance_m(occupied, grid.resolution_m)
-    lethal_m = base.radius_m + nav.inflation_padding_m
+    lethal_m = base.radius_m + nav.lethal_padding_m
     lethal = clearance < lethal_m
     with np.errstate(over="ignore"):
-        decay = nav.inflation_cost_weight * np.exp(-nav.cost_scaling_per_m * (clearance - lethal_m))
-    cost = 1.0 + np.where(clearance < nav.inflation_radius_m, decay, 0.0)
+        decay = nav.path_cost_weight * np.exp(-nav.path_cost_decay_per_m * (clearance - lethal_m))
+    cost = 1.0 + np.where(clearance < nav.path_cost_radius_m, decay, 0.0)
     unknown = occupancy == UNKNOWN
     cost = np.where(unknown, cost * nav.unknown_cost if nav.unknown_traversable else np.inf, cost)
     cost[lethal] = np.inf
@@ -422,7 +422,7 @@ class Navigator:
             return True
         action.checked_map_version = version
         assert action.follower is not None
-        lethal_m = self.base.radius_m + self.nav.inflation_padding_m
+        lethal_m = self.base.radius_m + self.nav.lethal_padding_m
         crossing = path_blocked(self.occupancy(), self.grid, action.follower.remaining()[1:], lethal_m)
         if crossing or now_s - action.planned_s >= self.nav.replan_period_s:
             return self._plan(action, pose, now_s)

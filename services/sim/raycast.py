@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import open3d as o3d
 
+from sage.common.scene import MeshData, Scene
 from sage.services.sim.geometry import scene_solids, solid_triangles, triangulate_polygon
-from sage.services.sim.scene import MeshData, Scene
 
 CEILING_COLOR_RGB = (0.95, 0.95, 0.93)
 

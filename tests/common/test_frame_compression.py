@@ -16,9 +16,9 @@ from sage.common.frame_compression import (
     encode_depth,
 )
 from sage.common.schemas import CameraIntrinsics, Header, Pose, RGBDFrame, SimTruthMsg
+from sage.scenes.generator import generate_scene
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import RGBDObservation, SimCore
-from sage.services.sim.generator import generate_scene
 
 
 @pytest.fixture(scope="module")

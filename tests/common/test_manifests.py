@@ -1,24 +1,22 @@
 """Every service's manifest lists each of its config fields with the model's own default (no drift).
 
-The common settings every service shares (robot id, instance, Zenoh session, metrics port) are
-documented once, in docs/operations.md, and left out of the manifests.
+The manifests are read as the services read them (package data, ``Service.manifest()``), so every
+field has a description and every port a valid key and message (``sage.common.manifest``); the ports
+are checked in ``test_wiring.py``. The common settings every service shares (robot id, instance, Zenoh
+session, metrics port) are documented once, in docs/operations.md, and left out of the manifests.
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import pytest
-import yaml
 from pydantic import BaseModel
 
 from sage.common.config import ServiceSettings
 from sage.registry import SERVICES, service_class
-
-ROOT = Path(__file__).parents[2]
 
 
 def flat_defaults(model: BaseModel, prefix: str = "") -> Iterator[tuple[str, Any]]:
@@ -35,12 +33,6 @@ def flat_defaults(model: BaseModel, prefix: str = "") -> Iterator[tuple[str, Any
 
 @pytest.mark.parametrize("name", list(SERVICES))
 def test_manifest_lists_every_config_field_with_its_default(name: str) -> None:
-    manifest = yaml.safe_load((ROOT / "services" / name / "manifest.yaml").read_text())
-    assert manifest["service"] == name
-    config = manifest.get("config") or {}
-    listed = {field: entry["default"] for field, entry in config.items()}
+    manifest = service_class(name).manifest()
+    listed = {field: entry.default for field, entry in manifest.config.items()}
     assert listed == dict(flat_defaults(service_class(name).config_model()))
-    assert all(entry.get("description") for entry in config.values()), "every field needs a description"
-    for section in ("inputs", "outputs", "queryables"):
-        for item in manifest.get(section) or []:
-            assert item["key"].startswith("sage/<robot>/"), item

@@ -14,7 +14,7 @@ import pytest
 from sage.demo import pick_targets, run_demo
 from sage.evaluation.judge import judge_run
 from sage.runner import SyncRunner
-from sage.services.sim.generator import generate_scene
+from sage.scenes.generator import generate_scene
 from sage.stack import StackConfig, build_cores
 
 pytestmark = pytest.mark.slow

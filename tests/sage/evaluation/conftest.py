@@ -8,9 +8,9 @@ from typing import Any
 import pytest
 from scene_helpers import T, box, walls_around
 
+from sage.common.scene import Door, Room, Scene, SceneObject, Wall
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore
-from sage.services.sim.scene import Door, Room, Scene, SceneObject, Wall
 
 
 def bed_at(x: float, y: float, object_id: int = 1) -> SceneObject:

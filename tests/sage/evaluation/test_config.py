@@ -18,7 +18,6 @@ from sage.evaluation.config import (
 )
 from sage.evaluation.episode import EpisodeTask
 from sage.evaluation.episodes import EpisodeSpec
-from sage.runner import RatesConfig
 
 
 def test_named_configs_validate() -> None:
@@ -93,7 +92,7 @@ def test_episode_task_travels_as_json() -> None:
         spec=EpisodeSpec(arm.name, 2000, 0, ("bed", "sofa")),
         arm=arm,
         stack=stack_config(config, arm),
-        rates=RatesConfig(),
+        step_s=0.1,
         time_limit_s=60.0,
         skip=frozenset({0}),
     )

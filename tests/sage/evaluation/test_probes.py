@@ -8,6 +8,7 @@ import pytest
 from sage.evaluation.probes import DetectionProbe, StageClock, TrackRecord, track_json
 from sage.services.coordinator.config import CoordinatorConfig
 from sage.services.coordinator.core import CoordinatorCore
+from sage.services.coordinator.observations import DetectionObservation
 from sage.services.detector.core import DetectionResult, Detections2D
 from sage.services.detector.lifting import DetectionNode
 
@@ -49,7 +50,9 @@ def test_tracks_take_the_truth_of_their_observations() -> None:
     ]
     for stamp, nodes, truth in frames:
         probe.on_detect(_result(nodes, truth))
-        assert coordinator.on_detections([(k + 1, p, c) for k, (p, c) in enumerate(nodes)], stamp)
+        assert coordinator.on_detections(
+            [DetectionObservation(k + 1, p, c) for k, (p, c) in enumerate(nodes)], stamp
+        )
         probe.on_fused(stamp)
     tracks = {t.truth_id: t for t in probe.tracks()}
     assert set(tracks) == {7, 0}

@@ -24,6 +24,8 @@ from sage.services.coordinator.commands import (
 )
 from sage.services.coordinator.core import CoordinatorCore
 from sage.services.coordinator.grid import GridGeometry, segment_clear, wrap_angle
+from sage.services.coordinator.nodes import memory_node
+from sage.services.coordinator.observations import DetectionObservation, SimilarityObservation
 
 RESOLUTION_M = 0.05
 
@@ -128,7 +130,7 @@ class ScriptedWorld:
                 duration = abs(command.angle_rad) / self.turn_rad_s + 0.1
                 self._motion = _Motion(command, self.pose, self.now_s, self.now_s + duration)
             elif isinstance(command, MemoryQueryCommand) and self.core.world.alive["memory"]:
-                self.core.on_memory_nodes(self.memory_nodes, self.now_s)
+                self.core.on_memory_nodes([memory_node(*n) for n in self.memory_nodes], self.now_s)
 
     def advance(self, dt_s: float = 0.1) -> list[Command]:
         """One 10 Hz step: move, sense, tick, execute; returns the commands of this tick."""
@@ -138,10 +140,12 @@ class ScriptedWorld:
         self.core.on_pose(*self.pose, self.now_s)
         if self.core.world.alive["scorer"]:
             n = 1 if self.core._bb is None else len(self.core._bb.task.prompts)
-            self.core.on_similarity(np.full(n, self.similarity), *self.pose, self.now_s)
+            self.core.on_similarity(
+                SimilarityObservation.facing(np.full(n, self.similarity), *self.pose, self.now_s)
+            )
         if self.step % 3 == 0 and self.core.world.alive["detector"]:
             seen = [
-                (i, (o.xy[0], o.xy[1], 0.5), o.confidence(self))
+                DetectionObservation(i, (o.xy[0], o.xy[1], 0.5), o.confidence(self))
                 for i, o in enumerate(self.objects)
                 if self.visible(o)
             ]

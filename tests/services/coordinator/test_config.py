@@ -1,16 +1,11 @@
-"""Configuration: DESIGN.md section 6 defaults, validation messages, and the manifest kept in step."""
+"""Configuration: DESIGN.md section 6 defaults and validation messages (the manifest is checked in tests/common)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
-import yaml
 from pydantic import ValidationError
 
 from sage.services.coordinator.config import CoordinatorConfig
-
-MANIFEST = Path(__file__).parents[3] / "services" / "coordinator" / "manifest.yaml"
 
 
 def test_defaults_are_the_design_values():
@@ -25,11 +20,26 @@ def test_defaults_are_the_design_values():
         500,
     )
     v = c.value_map
-    assert (v.confidence_sharpness, v.update_gain, v.max_range_m, v.decay) == (4.0, 0.01, 10.0, 0.999)
+    assert (v.angular_sigma_fraction_of_fov, v.update_gain, v.max_range_m, v.decay) == (
+        0.125,
+        0.01,
+        10.0,
+        0.999,
+    )
+    assert (c.camera.hfov_deg, c.robot_radius_m) == (79.0, 0.18)
     r = c.relevance
-    assert [m.hfov_deg for m in (r.exploration, r.memory, r.detection)] == [70.0] * 3
+    assert [m.sector_fov_deg for m in (r.exploration, r.memory, r.detection)] == [70.0] * 3
     assert [m.max_range_m for m in (r.exploration, r.memory, r.detection)] == [3.0, 3.5, 3.5]
-    assert [m.radial_sharpness for m in (r.exploration, r.memory, r.detection)] == [0.2, 0.5, 0.5]
+    assert [m.radial_sigma_fraction_of_range for m in (r.exploration, r.memory, r.detection)] == [
+        0.2,
+        0.5,
+        0.5,
+    ]
+    assert [m.angular_sigma_fraction_of_fov for m in (r.exploration, r.memory, r.detection)] == [
+        0.1,
+        0.2,
+        0.1,
+    ]
     assert [m.increment for m in (r.exploration, r.memory, r.detection)] == [0.5, 0.03, 0.015]
     assert r.detection.exempt_min_score == 0.8
     f = c.fusion
@@ -52,8 +62,8 @@ def test_defaults_are_the_design_values():
                 "relevance": {
                     "memory": {
                         "max_range_m": 3.5,
-                        "radial_sharpness": 0.5,
-                        "angular_sharpness": 0.2,
+                        "radial_sigma_fraction_of_range": 0.5,
+                        "angular_sigma_fraction_of_fov": 0.2,
                         "increment": 0.03,
                         "decay": 0.999,
                         "max_value": 0.5,
@@ -70,28 +80,3 @@ def test_defaults_are_the_design_values():
 def test_bad_values_fail_with_a_message_naming_the_problem(data, message):
     with pytest.raises(ValidationError, match=message):
         CoordinatorConfig.model_validate(data)
-
-
-def test_manifest_lists_every_field_with_its_default():
-    manifest = yaml.safe_load(MANIFEST.read_text())
-    assert manifest["service"] == "coordinator"
-    assert {i["key"] for i in manifest["inputs"]} == {
-        "sage/<robot>/map/occupancy",
-        "sage/<robot>/state/pose",
-        "sage/<robot>/scorer/similarity",
-        "sage/<robot>/detector/nodes",
-        "sage/<robot>/detector/overlay",
-        "sage/<robot>/alive/**",
-    }
-    assert {q["key"].rsplit("/", 1)[1] for q in manifest["queryables"]} == {
-        "start",
-        "cancel",
-        "status",
-        "result",
-    }
-    assert {u["key"] for u in manifest["uses"]} == {
-        "sage/<robot>/nav/goto",
-        "sage/<robot>/nav/spin",
-        "sage/<robot>/nav/cancel",
-        "sage/<robot>/memory/query",
-    }

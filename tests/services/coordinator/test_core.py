@@ -17,6 +17,8 @@ from sage.services.coordinator.commands import (
 )
 from sage.services.coordinator.config import CoordinatorConfig, FusionConfig
 from sage.services.coordinator.core import CoordinatorCore
+from sage.services.coordinator.nodes import memory_node
+from sage.services.coordinator.observations import DetectionObservation, SimilarityObservation
 
 
 def detector_only() -> CoordinatorConfig:
@@ -210,18 +212,22 @@ def test_inputs_are_validated_at_the_boundary():
     core.on_occupancy(np.zeros((40, 40), dtype=np.int8), 0.05, (0.0, 0.0))
     core.start_task("t", "bed", zero_shot_prompt="a bedroom", now_s=10.0)
     with pytest.raises(ValueError, match="expected 2 similarity values"):
-        core.on_similarity(np.array([0.3]), 1.0, 1.0, 0.0, 10.0)
+        core.on_similarity(SimilarityObservation.facing([0.3], 1.0, 1.0, 0.0, 10.0))
     with pytest.raises(ValueError, match="finite"):
-        core.on_similarity(np.array([0.3, np.inf]), 1.0, 1.0, 0.0, 10.0)
+        SimilarityObservation.facing([0.3, np.inf], 1.0, 1.0, 0.0, 10.0)
     with pytest.raises(ValueError, match=r"confidence must be a finite number in \[0, 1\]"):
-        core.on_detections([(1, (1.0, 1.0, 0.0), 1.5)], 10.0)
+        DetectionObservation(1, (1.0, 1.0, 0.0), 1.5)
     with pytest.raises(ValueError, match="3 finite numbers"):
-        core.on_memory_nodes([(1, (1.0, 1.0), 0.5)], 10.0)
+        memory_node(1, (1.0, 1.0), 0.5)
+    with pytest.raises(ValueError, match="path_length_m must not be negative"):
+        core.on_action_result("x", "succeeded", path_length_m=-1.0)
     # Stale or foreign inputs are ignored rather than rejected.
-    assert core.on_similarity(np.array([0.3, 0.3]), 1.0, 1.0, 0.0, 9.0) is False
-    assert core.on_similarity(np.array([0.3, 0.3]), 1.0, 1.0, 0.0, 10.5, prompts=["chair", "x"]) is False
-    assert core.on_similarity(np.array([0.3, 0.3]), 1.0, 1.0, 0.0, 10.5, prompts=["bed", "a bedroom"]) is True
-    assert core.on_detections([(1, (1.0, 1.0, 0.0), 0.5)], 9.9) is False
+    assert core.on_similarity(SimilarityObservation.facing([0.3, 0.3], 1.0, 1.0, 0.0, 9.0)) is False
+    foreign = SimilarityObservation.facing([0.3, 0.3], 1.0, 1.0, 0.0, 10.5, prompts=["chair", "x"])
+    assert core.on_similarity(foreign) is False
+    own = SimilarityObservation.facing([0.3, 0.3], 1.0, 1.0, 0.0, 10.5, prompts=["bed", "a bedroom"])
+    assert core.on_similarity(own) is True
+    assert core.on_detections([DetectionObservation(1, (1.0, 1.0, 0.0), 0.5)], 9.9) is False
     assert core.on_action_result("never-sent", "succeeded") is False
 
 

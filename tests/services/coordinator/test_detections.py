@@ -7,7 +7,7 @@ import pytest
 
 from sage.services.coordinator.config import DetectionConfig
 from sage.services.coordinator.detections import DetectionTracker
-from sage.services.coordinator.nodes import DetectionObservation
+from sage.services.coordinator.observations import DetectionObservation
 
 
 def passthrough(xy: np.ndarray, s_det: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -29,7 +29,7 @@ def cluttered_grid(seed: int = 3) -> np.ndarray:
 
 
 def new_map(**overrides: object) -> ExplorationMap:
-    emap = ExplorationMap(ExplorationMapConfig(**overrides))  # type: ignore[arg-type]
+    emap = ExplorationMap(ExplorationMapConfig(**overrides), 79.0)  # type: ignore[arg-type]
     emap.set_geometry(GEOMETRY)
     return emap
 

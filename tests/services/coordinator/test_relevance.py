@@ -25,8 +25,8 @@ def cast(grid: np.ndarray, pose: tuple[float, float, float] = ROBOT):
 
 
 def exploration_map(**overrides: object) -> RelevanceMap:
-    # The DESIGN.md exploration parameters: range 3.0 m, radial sharpness 0.2 (sigma_r = 0.6 m), angular
-    # sharpness 0.1 (sigma_theta = 7 deg), increment 0.5, no decay; query radius 0: the node's own cell.
+    # The DESIGN.md exploration parameters: range 3.0 m, sigma_r 0.2 of the range (0.6 m), sigma_theta 0.1 of
+    # the 70 degree sector (7 deg), increment 0.5, no decay; query radius 0: the node's own cell.
     base = CoordinatorConfig().relevance.exploration.model_dump()
     base.update({"query_radius_m": 0.0, **overrides})
     rmap = RelevanceMap("exploration", RelevanceMapConfig(**base))

@@ -22,7 +22,7 @@ B = (25, 15)  # 5 up, 10 ahead: bearing atan2(5, 10) = 0.46365 rad (26.6 deg, in
 
 
 def value_map(gain: float = 0.5, n_channels: int = 1, max_range_m: float = 10.0) -> ValueMap:
-    vm = ValueMap(ValueMapConfig(update_gain=gain, max_range_m=max_range_m))
+    vm = ValueMap(ValueMapConfig(update_gain=gain, max_range_m=max_range_m), 79.0)
     vm.set_geometry(GEOMETRY)
     vm.reset(n_channels)
     return vm

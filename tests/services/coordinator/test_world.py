@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from sage.services.coordinator.config import CoordinatorConfig
-from sage.services.coordinator.nodes import DetectionObservation, parse_memory_nodes
+from sage.services.coordinator.nodes import memory_node
+from sage.services.coordinator.observations import DetectionObservation
 from sage.services.coordinator.world import SearchWorld
 
 RES = 0.05
@@ -36,7 +37,7 @@ def run(world: SearchWorld, seconds: float, start_s: float = 0.0) -> float:
 
 def test_candidates_are_weighted_frontiers_and_memory_nodes_ranked_by_score():
     world = room_world()
-    world.set_memory_nodes(parse_memory_nodes([(5, (9.0, 3.0, 0.5), 0.9), (6, (1.5, 1.0, 0.4), 0.2)]))
+    world.set_memory_nodes([memory_node(5, (9.0, 3.0, 0.5), 0.9), memory_node(6, (1.5, 1.0, 0.4), 0.2)])
     run(world, 1.0)
     scores = [n.score for n in world.candidates]
     assert scores == sorted(scores, reverse=True)
@@ -87,7 +88,10 @@ def test_detections_in_well_observed_places_are_suppressed_unless_confident():
 def test_unobserved_nodes_in_sight_respect_the_horizon_and_walls():
     world = room_world(20.0, 6.0)
     world.set_memory_nodes(
-        parse_memory_nodes([(1, (5.0, 3.0, 0.5), 0.5), (2, (15.0, 3.0, 0.5), 0.5), (3, (1.0, 5.0, 0.5), 0.5)])
+        [
+            memory_node(i, xyz, 0.5)
+            for i, xyz in ((1, (5.0, 3.0, 0.5)), (2, (15.0, 3.0, 0.5)), (3, (1.0, 5.0, 0.5)))
+        ]
     )
     assert world.occupancy is not None
     world.occupancy[80:, 10:30] = 100  # a wall between the robot and node 3
@@ -99,7 +103,7 @@ def test_unobserved_nodes_in_sight_respect_the_horizon_and_walls():
 
 def test_goal_for_a_memory_node_is_an_approach_pose():
     world = room_world()
-    world.set_memory_nodes(parse_memory_nodes([(5, (6.0, 3.0, 0.5), 0.9)]))
+    world.set_memory_nodes([memory_node(5, (6.0, 3.0, 0.5), 0.9)])
     goal = world.goal_for(world.memory_nodes[0])
     assert 0.6 <= math.dist((goal.x_m, goal.y_m), (6.0, 3.0)) <= 1.0
     assert goal.x_m < 6.0

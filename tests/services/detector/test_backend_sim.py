@@ -9,7 +9,7 @@ import pytest
 from sage.bench.perception import SyntheticFrame, SyntheticObject, synthetic_frame
 from sage.services.detector.backend_sim import SimDetectorBackend, visibility
 from sage.services.detector.config import DetectorConfig, SimDetectorConfig
-from sage.services.detector.core import DetectorCore, make_detector_backend
+from sage.services.detector.core import DETECTOR_BACKENDS, DetectorCore
 
 FRAMES = 150
 
@@ -17,7 +17,7 @@ FRAMES = 150
 @pytest.fixture(scope="module")
 def core() -> DetectorCore:
     config = DetectorConfig()
-    return DetectorCore(config, make_detector_backend(config))
+    return DetectorCore(config, DETECTOR_BACKENDS.build(config))
 
 
 def centred(category: str, side: int, depth_m: float = 2.0, instance_id: int = 1) -> SyntheticObject:
@@ -86,8 +86,8 @@ def test_truncation_at_the_border_lowers_visibility() -> None:
 
 def test_hallucinations_are_rare_seeded_and_lie_on_one_surface() -> None:
     frame = synthetic_frame([], "kitchen")
-    config = DetectorConfig(sim=SimDetectorConfig(hallucination_rate=0.2))
-    core = DetectorCore(config, make_detector_backend(config))
+    config = DetectorConfig(sim=SimDetectorConfig(hallucination_rate_per_frame=0.2))
+    core = DetectorCore(config, DETECTOR_BACKENDS.build(config))
     spurious = 0
     for seq in range(100):
         result = core.detect(frame.rgb, frame.depth, frame.K, frame.T_map_cam, "oven", frame.truth, seq)
@@ -104,7 +104,7 @@ def test_hallucinations_are_rare_seeded_and_lie_on_one_surface() -> None:
 def test_same_seed_and_seq_give_the_same_detections(core: DetectorCore) -> None:
     frame = synthetic_frame([centred("chair", 80), SyntheticObject(2, "sofa", (10, 60), (10, 100), 3.0)])
     config = DetectorConfig()
-    other = DetectorCore(config, make_detector_backend(config))
+    other = DetectorCore(config, DETECTOR_BACKENDS.build(config))
     for seq in (0, 7, 123):
         a = core.detect(frame.rgb, frame.depth, frame.K, frame.T_map_cam, "sofa", frame.truth, seq)
         b = other.detect(frame.rgb, frame.depth, frame.K, frame.T_map_cam, "sofa", frame.truth, seq)

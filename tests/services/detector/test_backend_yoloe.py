@@ -14,7 +14,7 @@ import pytest
 from sage.bench.perception import SyntheticObject, random_prompt_embeddings, synthetic_frame
 from sage.services.detector.backend_yoloe import YoloeDetectorBackend, load_prompt_embeddings
 from sage.services.detector.config import DetectorConfig, YoloeConfig
-from sage.services.detector.core import DetectorCore, make_detector_backend
+from sage.services.detector.core import DETECTOR_BACKENDS, DetectorCore
 from sage.services.detector.overlay import overlay
 
 YAML = "yoloe-11s-seg.yaml"
@@ -41,7 +41,7 @@ def core(embeddings_file: Path) -> DetectorCore:
         max_detections=20,
         yoloe=YoloeConfig(random_weights_yaml=YAML, text_embeddings_path=embeddings_file),
     )
-    return DetectorCore(config, make_detector_backend(config))
+    return DetectorCore(config, DETECTOR_BACKENDS.build(config))
 
 
 def test_random_yoloe_runs_through_the_backend_at_640(core: DetectorCore) -> None:
@@ -102,10 +102,10 @@ def test_a_foreign_npz_is_refused(tmp_path: Path) -> None:
 
 def test_missing_weights_say_how_to_provide_them(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match=r"are not configured.*detector\.yoloe\.weights_path"):
-        make_detector_backend(DetectorConfig(backend="yoloe"))
+        DETECTOR_BACKENDS.build(DetectorConfig(backend="yoloe"))
     config = DetectorConfig(backend="yoloe", yoloe=YoloeConfig(weights_path=tmp_path / "yoloe-11s-seg.pt"))
     with pytest.raises(FileNotFoundError, match=r"not found at .*yoloe-11s-seg\.pt"):
-        make_detector_backend(config)
+        DETECTOR_BACKENDS.build(config)
 
 
 def test_a_text_model_without_ultralytics_clip_is_refused(tmp_path: Path) -> None:
@@ -119,4 +119,4 @@ def test_a_text_model_without_ultralytics_clip_is_refused(tmp_path: Path) -> Non
         backend="yoloe", yoloe=YoloeConfig(random_weights_yaml=YAML, text_model_path=text_model)
     )
     with pytest.raises(RuntimeError, match="needs ultralytics' CLIP tokenizer package"):
-        make_detector_backend(config)
+        DETECTOR_BACKENDS.build(config)

@@ -8,7 +8,7 @@ import pytest
 from sage.bench.perception import SyntheticFrame, SyntheticObject, synthetic_frame
 from sage.common.sim_truth import SimTruth
 from sage.services.detector.config import DetectorConfig
-from sage.services.detector.core import Detections2D, DetectorCore, make_detector_backend
+from sage.services.detector.core import DETECTOR_BACKENDS, Detections2D, DetectorCore
 
 
 class MaskBackend:
@@ -136,7 +136,7 @@ def test_a_backend_breaking_its_contract_fails_loudly(frame: SyntheticFrame) -> 
 def test_registry_builds_the_configured_backend() -> None:
     from sage.services.detector.backend_sim import SimDetectorBackend
 
-    backend = make_detector_backend(DetectorConfig(backend="sim"))
+    backend = DETECTOR_BACKENDS.build(DetectorConfig(backend="sim"))
     assert isinstance(backend, SimDetectorBackend)
     assert backend.device == "cpu"
 
@@ -145,7 +145,7 @@ def test_registry_builds_the_configured_backend() -> None:
     ("fields", "message"),
     [
         ({"depth_min_m": 5.0, "depth_max_m": 4.0}, "depth_min_m 5.0 must be below depth_max_m 4.0"),
-        ({"yoloe": {"imgsz": 650}}, "multiple of 32"),
+        ({"yoloe": {"imgsz_px": 650}}, "multiple of 32"),
         ({"yoloe": {"weights_path": "a.pt", "random_weights_yaml": "b.yaml"}}, "not both"),
         ({"sim": {"conf_floor": 0.9, "conf_ceiling": 0.5}}, "below sim.conf_floor"),
         ({"rate": 3.0}, "rate"),

@@ -10,12 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sage.common.geometry.camera import pinhole_from_hfov
 from sage.services.detector.lifting import (
     SemanticPoints,
-    backproject,
-    camera_to_map,
     detection_nodes,
-    euclidean_clusters,
     instance_maps,
     largest_cluster,
     lift_semantic_pixels,
@@ -23,11 +21,6 @@ from sage.services.detector.lifting import (
 
 R_BASE_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 CM = 0.01
-
-
-def intrinsics(width: int, height: int, hfov_deg: float = 79.0) -> np.ndarray:
-    f = (width / 2.0) / np.tan(np.radians(hfov_deg) / 2.0)
-    return np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
 
 
 def camera_pose(
@@ -65,7 +58,7 @@ def sphere_hit(origin: np.ndarray, d: np.ndarray, centre: np.ndarray, radius: fl
 
 def test_points_land_on_the_floor_and_the_sphere_within_1_cm() -> None:
     width, height = 320, 240
-    K = intrinsics(width, height)
+    K = pinhole_from_hfov(width, height, 79.0)
     T = camera_pose(1.2, -0.7, 0.6, pitch_down=np.radians(15))
     origin, d = rays(K, T, width, height)
     centre = T[:3, 3] + 2.5 * np.array([np.cos(0.6), np.sin(0.6), 0.0]) - np.array([0.0, 0.0, 0.88 - 0.3])
@@ -93,7 +86,7 @@ def test_points_land_on_the_floor_and_the_sphere_within_1_cm() -> None:
 
 def test_a_fronto_parallel_square_lifts_to_its_known_centre_within_1_cm() -> None:
     width, height = 640, 480
-    K = intrinsics(width, height)
+    K = pinhole_from_hfov(width, height, 79.0)
     yaw = -2.1
     T = camera_pose(-3.0, 4.0, yaw)
     forward, left = np.array([np.cos(yaw), np.sin(yaw), 0.0]), np.array([-np.sin(yaw), np.cos(yaw), 0.0])
@@ -112,23 +105,9 @@ def test_a_fronto_parallel_square_lifts_to_its_known_centre_within_1_cm() -> Non
     assert nodes[0].confidence == pytest.approx(1.0)
 
 
-def test_backprojection_inverts_the_pinhole_projection() -> None:
-    K = intrinsics(320, 240)
-    points = np.array([[0.3, -0.2, 2.0], [-1.0, 0.5, 4.5], [0.0, 0.0, 0.7]])
-    u = K[0, 0] * points[:, 0] / points[:, 2] + K[0, 2] - 0.5
-    v = K[1, 1] * points[:, 1] / points[:, 2] + K[1, 2] - 0.5
-    np.testing.assert_allclose(backproject(u, v, points[:, 2], K), points, atol=1e-12)
-
-
-def test_camera_to_map_applies_rotation_then_translation() -> None:
-    T = camera_pose(1.0, 2.0, np.pi / 2)
-    # one metre along the optical axis is one metre along the base's heading (+y here)
-    np.testing.assert_allclose(camera_to_map(np.array([[0.0, 0.0, 1.0]]), T), [[1.0, 3.0, 0.88]], atol=1e-12)
-
-
 @pytest.mark.parametrize("bad", [0.0, np.nan, np.inf, -np.inf, 12.0, 0.01])
 def test_invalid_depth_is_skipped(bad: float) -> None:
-    K = intrinsics(32, 24)
+    K = pinhole_from_hfov(32, 24, 79.0)
     depth = np.full((24, 32), 2.0, dtype=np.float32)
     depth[:5] = bad
     ids = np.ones((24, 32), dtype=np.int32)
@@ -144,12 +123,6 @@ def test_overlapping_masks_go_to_the_more_confident_detection() -> None:
     ids, scores = instance_maps(masks, np.array([0.5, 0.8], dtype=np.float32))
     assert ids[0].tolist() == [1, 2, 2, 2]
     assert scores[0].tolist() == pytest.approx([0.5, 0.8, 0.8, 0.8])
-
-
-def test_euclidean_clusters_split_at_the_tolerance() -> None:
-    points = np.array([[0.0, 0, 0], [0.1, 0, 0], [0.2, 0, 0], [0.5, 0, 0], [0.6, 0, 0]])
-    labels = euclidean_clusters(points, tolerance_m=0.15)
-    assert labels[0] == labels[1] == labels[2] != labels[3] == labels[4]
 
 
 def test_mask_bleed_onto_the_wall_behind_is_dropped() -> None:

@@ -17,6 +17,7 @@ import open3d as o3d
 import open3d.core as o3c
 import pytest
 
+from sage.common.geometry.camera import pinhole_from_hfov
 from sage.common.sim_truth import SimTruth
 from sage.common.text_encoder import TextEncoder, shared_text_encoder
 
@@ -63,8 +64,7 @@ class SyntheticRoom:
 
     @staticmethod
     def intrinsics(width: int, height: int, hfov_deg: float = 79.0) -> np.ndarray:
-        f = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
-        return np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
+        return pinhole_from_hfov(width, height, hfov_deg)
 
     @staticmethod
     def camera_pose(

@@ -28,10 +28,10 @@ from sage.common.schemas import (
     SimTruthMsg,
 )
 from sage.common.transport import Transport
+from sage.scenes.generator import generate_scene
 from sage.services.memory.adapter import MemoryService, MemoryServiceConfig
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore
-from sage.services.sim.generator import generate_scene
 
 pytestmark = pytest.mark.slow
 

@@ -1,20 +1,16 @@
-"""Thesis eq. 16 to 20: downsampling, Euclidean clustering, percentile and size scores, node extraction."""
+"""Thesis eq. 17 to 20: cluster scores and node extraction (eq. 16 clustering: tests/common/geometry)."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from sage.services.memory.clustering import (
     cluster_centroids,
-    euclidean_clusters,
     extract_clusters,
     normalised_score,
-    pack_cells,
     percentile_scores,
     semantic_groups,
     size_weighted_score,
-    voxel_downsample,
 )
 
 
@@ -24,42 +20,6 @@ def _grid_patch(origin: tuple[float, float, float], n: int, spacing: float) -> n
     return np.stack(
         [i.ravel() * spacing, j.ravel() * spacing, np.full(n * n, 0.5 * spacing)], axis=1
     ) + np.array(origin)
-
-
-def test_voxel_downsample_averages_points_and_scores_per_leaf() -> None:
-    points = np.array([[0.01, 0.01, 0.01], [0.02, 0.02, 0.02], [0.5, 0.5, 0.5]])
-    scores = np.array([0.2, 0.4, 1.0])
-    centroids, mean_scores, leaf = voxel_downsample(points, scores, 0.03)
-    np.testing.assert_allclose(centroids, [[0.015, 0.015, 0.015], [0.5, 0.5, 0.5]])
-    np.testing.assert_allclose(mean_scores, [0.3, 1.0])
-    np.testing.assert_array_equal(leaf, [0, 0, 1])
-
-
-def test_voxel_downsample_does_not_depend_on_input_order() -> None:
-    rng = np.random.default_rng(1)
-    points = rng.uniform(-1, 1, (500, 3))
-    scores = rng.uniform(0, 1, 500)
-    order = rng.permutation(500)
-    a = voxel_downsample(points, scores, 0.1)
-    b = voxel_downsample(points[order], scores[order], 0.1)
-    np.testing.assert_allclose(a[0], b[0])
-    np.testing.assert_allclose(a[1], b[1])
-
-
-def test_pack_cells_orders_like_lexicographic_rows() -> None:
-    cells = np.array([[1, -5, 3], [-2, 7, 0], [1, -5, 2], [-2, 7, 1]])
-    assert np.argsort(pack_cells(cells)).tolist() == np.lexsort(cells.T[::-1]).tolist()
-    with pytest.raises(ValueError, match="cannot be packed"):
-        pack_cells(np.array([[1 << 21, 0, 0]]))
-
-
-def test_euclidean_clusters_link_points_up_to_the_tolerance() -> None:
-    # eq. 16: a chain with steps of 0.15 m is one cluster; a gap of 0.16 m separates clusters
-    chain = np.array([[0.15 * k, 0.0, 0.0] for k in range(5)])
-    apart = chain + np.array([0.6 + 0.16, 0.0, 0.0])
-    labels, n = euclidean_clusters(np.concatenate([chain, apart]), 0.15 + 1e-9)
-    assert n == 2
-    assert len(set(labels[:5])) == 1 and len(set(labels[5:])) == 1 and labels[0] != labels[5]
 
 
 def test_centroids_and_percentiles_per_cluster() -> None:

@@ -20,7 +20,7 @@ def test_defaults_follow_the_design() -> None:
         75.0,
     )
     assert config.device == "CPU:0" and config.backend == "sim"
-    assert config.tsdf.block_resolution == 8 and config.tsdf.voxel_size_m == 0.05
+    assert config.tsdf.block_resolution_voxels == 8 and config.tsdf.voxel_size_m == 0.05
     assert pytest.approx(0.01953125) == THESIS_VOXEL_SIZE_M
 
 
@@ -34,7 +34,7 @@ def test_defaults_follow_the_design() -> None:
         ({"semantics": {"slots_per_block": 600}}, "slots_per_block"),
         ({"semantics": {"iou_weight": 0.0, "similarity_weight": 0.0}}, "cannot both be 0"),
         ({"device": "GPU"}, "CPU:0 or CUDA:0"),
-        ({"tsdf": {"block_resolution": 12}}, "block_resolution"),
+        ({"tsdf": {"block_resolution_voxels": 12}}, "block_resolution_voxels"),
         ({"tsdf": {"voxel_size": 0.05}}, "voxel_size"),
     ],
 )

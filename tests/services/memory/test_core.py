@@ -13,7 +13,7 @@ from sage.common.sim_truth import SimTruth
 from sage.common.text_encoder import TextEncoder
 from sage.services.memory.config import MemoryConfig
 from sage.services.memory.core import MemoryCore
-from sage.services.memory.embedding import build_backend
+from sage.services.memory.embedding import MEMORY_BACKENDS
 from sage.services.memory.results import QueryResult
 from sage.services.memory.snapshot import SnapshotError, list_snapshots
 
@@ -31,7 +31,7 @@ def _core(text_encoder: TextEncoder, **sections: dict[str, object]) -> MemoryCor
     """A memory with a small block budget (the room needs about 1,100 blocks) unless told otherwise."""
     defaults: dict[str, dict[str, object]] = {"tsdf": {"block_count": 5_000}}
     config = MemoryConfig.model_validate(defaults | sections)
-    return MemoryCore(config, build_backend(config, text_encoder), text_encoder)
+    return MemoryCore(config, MEMORY_BACKENDS.build(config, text_encoder), text_encoder)
 
 
 def _survey(core: MemoryCore, frames: list[Frame]) -> None:
@@ -66,7 +66,7 @@ def centroids(frames: list[Frame]) -> dict[int, np.ndarray]:
 
 
 def _copy(core: MemoryCore, text_encoder: TextEncoder) -> MemoryCore:
-    copy = MemoryCore(core.config, build_backend(core.config, text_encoder), text_encoder)
+    copy = MemoryCore(core.config, MEMORY_BACKENDS.build(core.config, text_encoder), text_encoder)
     copy.import_state(core.export_state())
     return copy
 

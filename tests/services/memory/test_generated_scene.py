@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from sage.common.text_encoder import TextEncoder
+from sage.scenes.generator import generate_scene
 from sage.services.memory.config import MemoryConfig
 from sage.services.memory.core import MemoryCore
-from sage.services.memory.embedding import build_backend
+from sage.services.memory.embedding import MEMORY_BACKENDS
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import RGBDObservation, SimCore
-from sage.services.sim.generator import generate_scene
 
 from .conftest import observed_instances
 
@@ -42,7 +42,7 @@ def test_categories_of_a_generated_home_are_found_at_their_instances(text_encode
     sim = SimCore(generate_scene(0), SimConfig(), seed=0)
     frames = _survey(sim)
     config = MemoryConfig()
-    core = MemoryCore(config, build_backend(config, text_encoder), text_encoder)
+    core = MemoryCore(config, MEMORY_BACKENDS.build(config, text_encoder), text_encoder)
     for i, frame in enumerate(frames):
         core.integrate(frame.rgb, frame.depth, frame.K, frame.T_map_cam, float(i), frame.truth())
     seen = observed_instances([(f.depth, f.instance_ids, f.K, f.T_map_cam) for f in frames])

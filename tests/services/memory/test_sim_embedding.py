@@ -9,7 +9,7 @@ import pytest
 from sage.common.sim_truth import SimTruth
 from sage.common.text_encoder import TextEncoder
 from sage.services.memory.config import MemoryConfig, SimEmbeddingConfig
-from sage.services.memory.embedding import SegmentSet, backend_names, build_backend, register_backend
+from sage.services.memory.embedding import MEMORY_BACKENDS, SegmentSet
 from sage.services.memory.sim_embedding import SimMemoryEmbedding
 
 
@@ -83,12 +83,12 @@ def test_the_sim_backend_needs_ground_truth(text_encoder: TextEncoder) -> None:
 
 
 def test_registry_builds_by_name_and_rejects_unknown_names(text_encoder: TextEncoder) -> None:
-    assert isinstance(build_backend(MemoryConfig(), text_encoder), SimMemoryEmbedding)
-    assert "sim" in backend_names()
-    with pytest.raises(ValueError, match="unknown memory embedding backend 'seem'"):
-        build_backend(MemoryConfig(backend="seem"), text_encoder)
+    assert isinstance(MEMORY_BACKENDS.build(MemoryConfig(), text_encoder), SimMemoryEmbedding)
+    assert "sim" in MEMORY_BACKENDS.names()
+    with pytest.raises(ValueError, match="unknown memory embedding backend 'seem'; known: sim"):
+        MEMORY_BACKENDS.build(MemoryConfig(backend="seem"), text_encoder)
     with pytest.raises(ValueError, match="already registered"):
-        register_backend("sim")(lambda config, encoder: SimMemoryEmbedding(config.sim, encoder))
+        MEMORY_BACKENDS.register("sim")(lambda config, encoder: SimMemoryEmbedding(config.sim, encoder))
 
 
 @pytest.mark.parametrize(

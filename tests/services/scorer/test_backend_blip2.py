@@ -16,7 +16,7 @@ import torch
 from sage.bench.perception import random_blip2
 from sage.services.scorer.backend_blip2 import Blip2ScorerBackend
 from sage.services.scorer.config import Blip2Config, ScorerConfig
-from sage.services.scorer.core import ScorerCore, make_scorer_backend
+from sage.services.scorer.core import SCORER_BACKENDS, ScorerCore
 
 pytestmark = pytest.mark.slow  # imports transformers and builds a model: about 5 s
 
@@ -38,7 +38,7 @@ def saved_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def core(saved_model: Path) -> ScorerCore:
     config = ScorerConfig(backend="blip2", blip2=Blip2Config(model_path=saved_model))
-    return ScorerCore(config, make_scorer_backend(config))
+    return ScorerCore(config, SCORER_BACKENDS.build(config))
 
 
 def frame(seed: int = 0) -> np.ndarray:
@@ -93,7 +93,7 @@ def test_missing_model_folder_says_how_to_provide_weights(tmp_path: Path) -> Non
     with pytest.raises(
         FileNotFoundError, match=r"no such folder.*huggingface-cli download Salesforce/blip2-itm-vit-g"
     ):
-        make_scorer_backend(config)
+        SCORER_BACKENDS.build(config)
 
 
 def test_empty_hugging_face_cache_says_how_to_provide_weights(
@@ -103,7 +103,7 @@ def test_empty_hugging_face_cache_says_how_to_provide_weights(
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")
     config = ScorerConfig(backend="blip2", blip2=Blip2Config(hf_model_id="Salesforce/blip2-itm-vit-g"))
     with pytest.raises(FileNotFoundError, match=r"set scorer\.blip2\.model_path"):
-        make_scorer_backend(config)
+        SCORER_BACKENDS.build(config)
 
 
 def test_cuda_request_without_a_gpu_falls_back_to_the_cpu(

@@ -9,7 +9,7 @@ import pytest
 
 from sage.common.sim_truth import SimTruth
 from sage.services.scorer.config import ScorerConfig
-from sage.services.scorer.core import ScorerCore, make_scorer_backend
+from sage.services.scorer.core import SCORER_BACKENDS, ScorerCore
 
 
 class FixedBackend:
@@ -101,7 +101,7 @@ def test_a_backend_breaking_its_contract_fails_loudly(values: list[float]) -> No
 def test_registry_builds_the_configured_backend() -> None:
     from sage.services.scorer.backend_sim import SimScorerBackend
 
-    backend = make_scorer_backend(ScorerConfig(backend="sim"))
+    backend = SCORER_BACKENDS.build(ScorerConfig(backend="sim"))
     assert isinstance(backend, SimScorerBackend)
     assert backend.device == "cpu"
 

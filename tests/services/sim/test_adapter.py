@@ -14,6 +14,7 @@ import pytest
 from sage.common import codec
 from sage.common.config import ZenohConfig
 from sage.common.errors import ErrorCode, RpcError
+from sage.common.scene import save_scene
 from sage.common.schemas import (
     Ack,
     ErrorReply,
@@ -28,9 +29,8 @@ from sage.common.schemas import (
     Similarity,
 )
 from sage.common.transport import Transport
+from sage.scenes.generator import generate_scene
 from sage.services.sim.adapter import SimService, SimServiceConfig
-from sage.services.sim.generator import generate_scene
-from sage.services.sim.scene import save_scene
 
 pytestmark = pytest.mark.slow
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from sage.common.sim_truth import SimTruth
+from sage.scenes.generator import generate_scene
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore, slide_along
-from sage.services.sim.generator import generate_scene
 from sage.services.sim.mapping import FREE, UNKNOWN
 from sage.services.sim.render import camera_pose
 

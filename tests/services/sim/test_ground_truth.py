@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from sage.common.scene import MeshData, ObjectPose, Part, SceneObject
 from sage.services.sim.config import BaseConfig, GroundTruthConfig
 from sage.services.sim.ground_truth import GroundTruth, visible_pixels
-from sage.services.sim.scene import MeshData, ObjectPose, Part, SceneObject
 
 
 def _gt(scene, meshes=None) -> GroundTruth:

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from sage.common.scene import Scene
 from sage.services.sim.config import LidarConfig, MappingConfig
 from sage.services.sim.grid import GridSpec
 from sage.services.sim.lidar import Lidar2D
 from sage.services.sim.mapping import FREE, OCCUPIED, UNKNOWN, LogOddsMapper
 from sage.services.sim.raycast import SceneRaycaster
-from sage.services.sim.scene import Scene
 
 
 @pytest.fixture

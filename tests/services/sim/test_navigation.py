@@ -82,11 +82,11 @@ def test_path_blocked_matches_the_costmap() -> None:
     occ = walled()
     costmap = build_costmap(occ, GRID, BASE, NAV)
     points = np.array([[x, 1.0] for x in np.arange(0.5, 5.5, 0.05)])
-    assert path_blocked(occ, GRID, points, BASE.radius_m + NAV.inflation_padding_m)
+    assert path_blocked(occ, GRID, points, BASE.radius_m + NAV.lethal_padding_m)
     free_points = points[points[:, 0] < 2.5]
     iy, ix = GRID.cells_of(free_points)
     assert not costmap.lethal[iy, ix].any()
-    assert not path_blocked(occ, GRID, free_points, BASE.radius_m + NAV.inflation_padding_m)
+    assert not path_blocked(occ, GRID, free_points, BASE.radius_m + NAV.lethal_padding_m)
 
 
 class FakeMap:

@@ -1,0 +1,142 @@
+"""Labels from model names: word table, structure, user overrides, text embeddings."""
+
+from __future__ import annotations
+
+import pytest
+
+from sage.scenes.categories import CATEGORIES
+from sage.scenes.importers.config import ImportConfig
+from sage.scenes.importers.labels import (
+    UNKNOWN_CATEGORY,
+    CategoryLabeler,
+    is_structure_name,
+    name_words,
+    parse_label_overrides,
+    table_label,
+)
+
+from .conftest import FakeEncoder
+
+
+@pytest.mark.parametrize(
+    ("name", "words"),
+    [
+        ("IKEA_Sofa", ["ikea", "sofa"]),
+        ("bed_01", ["bed"]),
+        ("OfficeChairBlack", ["office", "chair", "black"]),
+        ("TV-stand.002", ["tv", "stand"]),
+        ("XMLParser9", ["xml", "parser"]),
+        ("__42__", []),
+    ],
+)
+def test_name_words(name: str, words: list[str]) -> None:
+    assert name_words(name) == words
+
+
+@pytest.mark.parametrize(
+    ("name", "category"),
+    [
+        ("bed_01", "bed"),
+        ("IKEA_Sofa", "sofa"),
+        ("toilet", "toilet"),
+        ("fridge", "refrigerator"),
+        ("OfficeChairBlack", "chair"),
+        ("floor_lamp", "lamp"),  # the head noun (last) wins over "floor"
+        ("bedside_table", "nightstand"),  # a two-word run beats one word
+        ("coffee_table_2", "coffee table"),
+        ("tv_stand", "tv stand"),
+        ("KitchenCabinets", "cabinet"),  # plural
+        ("kitchen_wall_3", "structure"),
+        ("ground_plane", "structure"),
+        ("Door_12", "structure"),
+        ("window", "structure"),
+        ("unit_box", None),
+    ],
+)
+def test_word_table(name: str, category: str | None) -> None:
+    assert table_label(name_words(name)) == category
+
+
+def test_structure_names() -> None:
+    assert (
+        is_structure_name("Wall_0")
+        and is_structure_name("CeilingTiles")
+        and not is_structure_name("wall_cabinet")
+    )
+
+
+def test_labels_from_names_first_candidate_first(labeler: CategoryLabeler) -> None:
+    label = labeler.label(["IKEA_Sofa", "model_0042"])
+    assert (label.kind, label.category, label.method, label.matched_name) == (
+        "object",
+        "sofa",
+        "table",
+        "IKEA_Sofa",
+    )
+    # an instance name that says nothing falls back to the model (URI) name
+    label = labeler.label(["item_7", "fridge"])
+    assert (label.category, label.matched_name) == ("refrigerator", "fridge")
+    assert labeler.label(["house_wall"]).kind == "structure"
+
+
+def test_labels_from_embeddings_above_the_floor(labeler: CategoryLabeler) -> None:
+    # the fake encoder puts "chesterfield" at similarity 0.8 to "sofa" and "gizmo" at 0.3 to "lamp" (floor 0.6)
+    label = labeler.label(["Chesterfield_3"])
+    assert (label.kind, label.category, label.method) == ("object", "sofa", "embedding")
+    assert label.similarity == pytest.approx(0.8, abs=1e-6)
+    unknown = labeler.label(["gizmo"])
+    assert (unknown.kind, unknown.category, unknown.method) == ("object", UNKNOWN_CATEGORY, "unknown")
+    assert unknown.similarity == pytest.approx(0.3, abs=1e-6)
+    assert labeler.label(["___"]).category == UNKNOWN_CATEGORY
+
+
+def test_user_overrides_exact_names_before_globs() -> None:
+    overrides = parse_label_overrides(
+        {
+            "turtlebot*": "ignore",
+            "Crate_*": "cabinet",
+            "crate_special": "shelf",
+            "big_wall_art": "picture",
+            "hut": "structure",
+        },
+        "labels.yaml",
+    )
+    labeler = CategoryLabeler(list(CATEGORIES), FakeEncoder(list(CATEGORIES)), 0.6, overrides)
+    assert labeler.label(["turtlebot3_burger"]).kind == "ignore"
+    assert labeler.label(["crate_7"]).category == "cabinet"
+    assert labeler.label(["CRATE_SPECIAL"]).category == "shelf"
+    # an override beats the word table ("wall" would make it structure)
+    assert labeler.label(["big_wall_art"]).category == "picture"
+    assert labeler.label(["hut"]).kind == "structure"
+    assert labeler.label(["crate_7"]).method == "override"
+
+
+@pytest.mark.parametrize(
+    ("document", "message"),
+    [
+        (["bed"], "maps model names or globs"),
+        ({"": "bed"}, "non-empty model name"),
+        ({"x": 3}, "must map to a category name"),
+    ],
+)
+def test_bad_label_files_are_rejected(document: object, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        parse_label_overrides(document, "labels.json")
+
+
+def test_labeler_checks_its_arguments() -> None:
+    with pytest.raises(ValueError, match="similarity_floor"):
+        CategoryLabeler(["bed"], FakeEncoder(["bed"]), 1.5)
+    with pytest.raises(ValueError, match="at least one category"):
+        CategoryLabeler([], FakeEncoder([]), 0.5)
+
+
+@pytest.mark.slow
+def test_real_text_encoder_labels_names_the_table_does_not_know() -> None:
+    from sage.common.text_encoder import shared_text_encoder
+
+    labeler = CategoryLabeler(list(CATEGORIES), shared_text_encoder(), ImportConfig().similarity_floor)
+    mattress = labeler.label(["mattress_queen"])
+    assert (mattress.category, mattress.method) == ("bed", "embedding") and mattress.similarity is not None
+    assert labeler.label(["jersey_barrier"]).category == UNKNOWN_CATEGORY
+    assert labeler.label(["unit_box"]).category == UNKNOWN_CATEGORY
