@@ -30,7 +30,13 @@ def check_pinhole(K: object) -> np.ndarray:
     them, so accepting them would lift every pixel to the wrong place without a word.
     """
     K = check_array(K, "float64", (3, 3), finite=True, what="K")
-    if K[0, 0] <= 0 or K[1, 1] <= 0 or K[0, 1] != 0 or K[1, 0] != 0 or not np.array_equal(K[2], [0.0, 0.0, 1.0]):
+    if (
+        K[0, 0] <= 0
+        or K[1, 1] <= 0
+        or K[0, 1] != 0
+        or K[1, 0] != 0
+        or not np.array_equal(K[2], [0.0, 0.0, 1.0])
+    ):
         raise ValueError(
             f"K must be a pinhole matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, got {K.tolist()}"
         )

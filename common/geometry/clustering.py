@@ -54,7 +54,9 @@ def voxel_downsample(points: np.ndarray, leaf_m: float) -> VoxelGrid:
     )
     voxel_of_point = voxel_of_point.reshape(-1)
     m = len(counts)
-    sums = np.stack([np.bincount(voxel_of_point, weights=points[:, d], minlength=m) for d in range(3)], axis=1)
+    sums = np.stack(
+        [np.bincount(voxel_of_point, weights=points[:, d], minlength=m) for d in range(3)], axis=1
+    )
     return VoxelGrid(sums / counts[:, None], counts, voxel_of_point)
 
 

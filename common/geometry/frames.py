@@ -76,9 +76,9 @@ def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
     multiples of pi go to the even ``n`` (``math.remainder``'s tie rule). Arrays get the same values
     element-wise: ``fmod`` is exact, and so is folding its result once by ``2 pi`` (Sterbenz).
     """
-    if isinstance(angle, float | int):
+    if not isinstance(angle, np.ndarray):
         return math.remainder(angle, TWO_PI)
-    a = np.asarray(angle, dtype=np.float64)
+    a = angle.astype(np.float64, copy=False)
     r = np.fmod(a, TWO_PI)
     r = np.where(r > math.pi, r - TWO_PI, np.where(r < -math.pi, r + TWO_PI, r))
     # a tie (r is +-pi) goes to the even multiple: flip it when fmod took an odd number of turns

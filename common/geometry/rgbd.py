@@ -55,13 +55,17 @@ def check_rgbd(
             if isinstance(depth, np.ndarray)
             else type(depth).__name__
         )
-        raise ValueError(f"depth must be a float32 (metres) or uint16 (depth units, mm by default) HxW array, got {found}")
+        raise ValueError(
+            f"depth must be a float32 (metres) or uint16 (depth units, mm by default) HxW array, got {found}"
+        )
     height, width = depth.shape
     if not (min_side_px <= height <= MAX_IMAGE_SIDE_PX and min_side_px <= width <= MAX_IMAGE_SIDE_PX):
         raise ValueError(
-            f"the frame is {width}x{height} px; each side must be {min_side_px}..{MAX_IMAGE_SIDE_PX} px"
+            f"the depth image is {width}x{height} px; each side must be {min_side_px}..{MAX_IMAGE_SIDE_PX} px"
         )
-    check_array(rgb, "uint8", (height, width, 3), finite=False, what="rgb")
+    rgb = check_array(rgb, "uint8", (None, None, 3), finite=False, what="rgb")
+    if rgb.shape[:2] != (height, width):
+        raise ValueError(f"rgb is {rgb.shape[1]}x{rgb.shape[0]} but depth is {width}x{height}")
     if depth.dtype == np.float32:
         negative = (depth < 0) & np.isfinite(depth)  # -inf is a return below the range (REP 117)
         if negative.any():

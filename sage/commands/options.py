@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from sage.common.config import ZenohConfig
+if TYPE_CHECKING:
+    from sage.common.config import ZenohConfig
 
-DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+LOCAL_ROUTER = "tcp/127.0.0.1:7447"
+"""The router `sage up` starts and the other commands connect to by default."""
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +34,11 @@ def add_service_config_arguments(parser: argparse.ArgumentParser, set_help: str 
 
 def client_session(args: argparse.Namespace) -> ZenohConfig:
     """The session of a command that talks to a running stack: a client of the local router by default."""
-    return ZenohConfig(mode=args.mode or "client", connect=args.connect or [DEFAULT_CONNECT], listen=args.listen or [])
+    from sage.common.config import ZenohConfig
+
+    return ZenohConfig(
+        mode=args.mode or "client", connect=args.connect or [LOCAL_ROUTER], listen=args.listen or []
+    )
 
 
 def robot_id(args: argparse.Namespace) -> str:

@@ -11,6 +11,7 @@ import argparse
 import json
 import logging
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -62,9 +63,55 @@ def add_commands(subparsers: Any) -> None:
     p.add_argument("--json", action="store_true", help="also print the summary as JSON")
     p.set_defaults(func=cmd_report)
 
+    p = subparsers.add_parser(
+        "parity",
+        help="the same queries in the synchronous runner and as processes over Zenoh, side by side",
+        description="Run one home's queries in the synchronous runner (as the evaluation does), then as "
+        "separate processes over Zenoh (as a robot runs), and print each query's outcome, path length and "
+        "SPL in both modes. Use it to check that a distributed deployment behaves like the evaluated one. "
+        "Results come from the simulator's sensor models.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--scene-seed", type=int, default=1, help="seed of the generated home")
+    p.add_argument("--seed", type=int, default=0, help="seed of the start pose and sensor noise")
+    p.add_argument(
+        "--targets", nargs="+", default=None, help="categories to search (default: the demo's choice)"
+    )
+    p.add_argument("--num-queries", type=int, default=3, help="how many targets when --targets is not given")
+    p.add_argument("--time-limit-s", type=float, default=300.0, help="sim-time limit of each query")
+    p.add_argument(
+        "--time-scale", type=float, default=2.0, help="sim seconds per wall second in process mode"
+    )
+    p.add_argument("--out", default=None, help="folder for the process run's logs (default runs/parity-TIME)")
+    p.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    p.set_defaults(func=cmd_parity)
+
     p = subparsers.add_parser("list", help="list the named experiment configs")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_list)
+
+
+def cmd_parity(args: argparse.Namespace) -> int:
+    """``sage eval parity``: exit 0 when both modes found the same targets, 1 when they did not."""
+    from sage.evaluation.parity import run_parity
+
+    out = Path(args.out) if args.out else Path("runs") / time.strftime("parity-%Y%m%d-%H%M%S")
+    quiet = args.json
+    report = run_parity(
+        out,
+        scene_seed=args.scene_seed,
+        targets=args.targets,
+        num_queries=args.num_queries,
+        time_limit_s=args.time_limit_s,
+        seed=args.seed,
+        time_scale=args.time_scale,
+        print_fn=(lambda _line: None) if quiet else print,
+    )
+    if args.json:
+        print(json.dumps(report.to_json(), indent=2))
+    else:
+        print(report.table())
+    return 0 if report.same_targets_found else 1
 
 
 def make_run_default(parser: argparse.ArgumentParser, subparsers: Any) -> None:

@@ -30,7 +30,8 @@ from .config import CoordinatorConfig
 from .grid import GridGeometry
 from .nodes import SearchNode
 from .observations import DetectionObservation, SimilarityObservation
-from .search_tree import Outcome, Phase, SearchBlackboard, TaskSpec, build_search_tree
+from .search_blackboard import Outcome, Phase, SearchBlackboard, TaskSpec
+from .search_tree import build_search_tree
 from .world import SOURCES, SearchWorld
 
 log = logging.getLogger(__name__)

@@ -23,6 +23,8 @@ import math
 
 import numpy as np
 
+from sage.common.geometry.frames import wrap_angle
+
 from .config import ExplorationMapConfig
 from .grid import (
     FREE,
@@ -33,7 +35,6 @@ from .grid import (
     disk_offsets,
     remap,
     union_boxes,
-    wrap_angle,
 )
 from .visibility import VisibilityCaster
 

@@ -184,11 +184,6 @@ def disk_cells(
     return rows, cols, valid, dist
 
 
-def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
-    """Wrap angles to [-pi, pi)."""
-    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def segment_clear(
     occupancy: np.ndarray,
     geometry: GridGeometry,

@@ -23,7 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .grid import OCCUPIED, GridGeometry, wrap_angle
+from sage.common.geometry.frames import wrap_angle
+
+from .grid import OCCUPIED, GridGeometry
 
 
 @dataclass(frozen=True)

@@ -205,24 +205,42 @@ class SearchWorld:
         self.frontier_tracker.cluster(self.geometry, self.exploration.seen_box)
 
     def score_nodes(self, now_s: float) -> None:
-        """Algorithms 2 and 3, relevance filtering, eqs. 26 to 32; and relevance filtering of detections."""
+        """Steps 4 to 6 of the pipeline: frontier and memory nodes scored, filtered and ranked into the
+        candidates (algorithms 2 and 3, eqs. 26 to 32), and relevance filtering of the detection tracks."""
         assert self.occupancy is not None and self.geometry is not None and self.pose is not None
-        assert self.obstacles.distance_m is not None
-        cfg = self.config
+        f_xy, f_score = self._score_frontiers()
+        m_xy = self._observe_memory_nodes()
+        candidates = self._weigh_frontiers(f_xy, f_score) + self._weigh_memory(m_xy)
+        candidates.sort(key=lambda n: -n.score)
+        self.candidates = candidates
+        self._filter_detections(now_s)
+
+    def _score_frontiers(self) -> tuple[np.ndarray, np.ndarray]:
+        """Algorithms 2 and 3: each frontier's value-map score (max-pooled) and whether it was observed."""
         frontiers = self.frontier_tracker.frontiers
         f_xy = np.array([(f.x_m, f.y_m) for f in frontiers]).reshape(-1, 2)
-        f_score, f_observed = self.value_map.max_score(f_xy, cfg.frontiers.value_query_radius_m)
+        f_score, f_observed = self.value_map.max_score(f_xy, self.config.frontiers.value_query_radius_m)
         self.frontier_nodes = [
             SearchNode(f.frontier_id, (f.x_m, f.y_m, 0.0), float(s), "frontier", bool(o))
             for f, s, o in zip(frontiers, f_score, f_observed, strict=True)
         ]
+        return f_xy, f_score
+
+    def _observe_memory_nodes(self) -> np.ndarray:
+        """The memory's nodes with their observed flag (seen in the value map's confidence); their xy."""
         m_xy = positions_xy(self.memory_nodes)
-        _, m_observed = self.value_map.max_score(m_xy, cfg.frontiers.value_query_radius_m)
+        _, m_observed = self.value_map.max_score(m_xy, self.config.frontiers.value_query_radius_m)
         self.memory_view = [
             SearchNode(n.node_id, n.position, n.score, "memory", bool(o))
             for n, o in zip(self.memory_nodes, m_observed, strict=True)
         ]
+        return m_xy
 
+    def _weigh_frontiers(self, f_xy: np.ndarray, f_score: np.ndarray) -> list[SearchNode]:
+        """Relevance filtering and blacklist, then eqs. 26 to 31: proximity and costmap weights, beta."""
+        assert self.occupancy is not None and self.geometry is not None and self.pose is not None
+        assert self.obstacles.distance_m is not None
+        cfg = self.config
         robot_xy = np.array(self.pose[:2])
         keep_f = ~self.relevance["exploration"].suppressed(f_xy, f_score) & ~self._blacklisted(f_xy)
         fx, fs = f_xy[keep_f], np.maximum(f_score[keep_f], cfg.frontiers.score_floor)
@@ -240,26 +258,34 @@ class SearchWorld:
         w_cost = cost_weight(c_hat, cfg.fusion.lambda_cost, cfg.fusion.min_cost_weight)
         f_fused = exploration_scores(fs, cfg.fusion.beta, w_prox, w_cost)
         kept_frontiers = [n for n, k in zip(self.frontier_nodes, keep_f, strict=True) if k]
-        candidates = [
+        return [
             SearchNode(n.node_id, n.position, float(s), "frontier", n.observed)
             for n, s in zip(kept_frontiers, f_fused, strict=True)
         ]
-        if self.alive["memory"] and self.memory_view:
-            m_scores = np.array([n.score for n in self.memory_view])
-            keep_m = ~self.relevance["memory"].suppressed(m_xy, m_scores) & ~self._blacklisted(m_xy)
-            m_fused = memory_scores(m_scores, cfg.fusion.beta)
-            candidates += [
-                SearchNode(n.node_id, n.position, float(s), "memory", n.observed)
-                for n, s, k in zip(self.memory_view, m_fused, keep_m, strict=True)
-                if k
-            ]
-        candidates.sort(key=lambda n: -n.score)
-        self.candidates = candidates
 
-        # Only tracks seen within max_gap_s can become candidates, so only theirs is re-checked; the others
-        # keep their last verdict (it only matters for status and pictures).
+    def _weigh_memory(self, m_xy: np.ndarray) -> list[SearchNode]:
+        """Relevance filtering and blacklist of memory nodes, then eq. 32 (1 - beta); none while it is gone."""
+        if not (self.alive["memory"] and self.memory_view):
+            return []
+        m_scores = np.array([n.score for n in self.memory_view])
+        keep_m = ~self.relevance["memory"].suppressed(m_xy, m_scores) & ~self._blacklisted(m_xy)
+        m_fused = memory_scores(m_scores, self.config.fusion.beta)
+        return [
+            SearchNode(n.node_id, n.position, float(s), "memory", n.observed)
+            for n, s, k in zip(self.memory_view, m_fused, keep_m, strict=True)
+            if k
+        ]
+
+    def _filter_detections(self, now_s: float) -> None:
+        """Relevance filtering of detection tracks (section 3.5) into the unsuppressed detection nodes.
+
+        Only tracks seen within max_gap_s can become candidates, so only theirs is re-checked; the others
+        keep their last verdict (it only matters for status and pictures).
+        """
         recent = [
-            t for t in self.detections.tracks.values() if now_s - t.last_seen_s <= cfg.detection.max_gap_s
+            t
+            for t in self.detections.tracks.values()
+            if now_s - t.last_seen_s <= self.config.detection.max_gap_s
         ]
         d_xy = np.array([t.xy for t in recent]).reshape(-1, 2)
         d_suppressed = self.relevance["detection"].suppressed(d_xy, np.array([t.s_det for t in recent]))

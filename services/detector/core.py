@@ -19,6 +19,7 @@ from sage.common.sim_truth import SimTruth
 from .config import DetectorConfig
 from .lifting import DetectionNode, detection_nodes, instance_maps, lift_semantic_pixels
 
+
 @dataclass(frozen=True)
 class Detections2D:
     """A backend's detections of one frame.

@@ -25,6 +25,7 @@ from scipy.sparse.csgraph import connected_components
 
 from sage.common.geometry.clustering import euclidean_clusters, voxel_downsample
 
+
 def cluster_centroids(points: np.ndarray, labels: np.ndarray, n_clusters: int) -> np.ndarray:
     """Thesis eq. 17: the mean position of each cluster's points."""
     sizes = np.bincount(labels, minlength=n_clusters)

@@ -67,7 +67,9 @@ class SimScorerBackend:
         height, width = truth.instance_ids.shape
         key = (height, width)
         if key not in self._weights_cache:
-            self._weights_cache[key] = centre_weights(height, width, self.params.centre_sigma_fraction_of_half_diagonal)
+            self._weights_cache[key] = centre_weights(
+                height, width, self.params.centre_sigma_fraction_of_half_diagonal
+            )
         shares = instance_weights(truth.instance_ids, self._weights_cache[key])
         labelled = {i: w for i, w in shares.items() if i in truth.categories}
         texts = [truth.categories[i] for i in labelled] + [self.params.background_text]

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sage.common.geometry.frames import wrap_angle
 from sage.common.scene import MeshData, Scene
 from sage.common.sim_truth import SimTruth
 from sage.services.sim.config import SimConfig
@@ -30,7 +31,7 @@ from sage.services.sim.ground_truth import GroundTruth, visible_pixels
 from sage.services.sim.lidar import Lidar2D
 from sage.services.sim.mapping import LogOddsMapper
 from sage.services.sim.navgrid import components
-from sage.services.sim.navigation import ActionStatus, Navigator, wrap_angle
+from sage.services.sim.navigation import ActionStatus, Navigator
 from sage.services.sim.raycast import SceneRaycaster
 from sage.services.sim.render import RgbdRenderer, camera_pose
 

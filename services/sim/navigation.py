@@ -31,6 +31,7 @@ from typing import Literal, Protocol
 import numpy as np
 from scipy.spatial import cKDTree
 
+from sage.common.geometry.frames import wrap_angle
 from sage.services.sim.config import BaseConfig, NavigationConfig
 from sage.services.sim.grid import GridSpec
 from sage.services.sim.mapping import OCCUPIED, UNKNOWN
@@ -168,11 +169,6 @@ def _nearest_cell(
     if d2[k] * grid.resolution_m**2 > radius_m**2 + 1e-12:
         return None
     return int(yy[k] + y0), int(xx[k] + x0)
-
-
-def wrap_angle(angle: float) -> float:
-    """Angle in (-pi, pi]."""
-    return math.remainder(angle, 2.0 * math.pi)
 
 
 class PathFollower:

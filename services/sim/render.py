@@ -14,17 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sage.common.geometry.camera import backproject, pinhole_from_hfov
 from sage.services.sim.config import CameraConfig
 from sage.services.sim.raycast import SceneRaycaster
 
 AMBIENT = 0.3
 DIFFUSE = 0.7
-
-
-def intrinsics(config: CameraConfig) -> np.ndarray:
-    """3x3 K with square pixels, principal point at the image centre, focal length from the HFOV."""
-    f = (config.width_px / 2.0) / math.tan(math.radians(config.hfov_deg) / 2.0)
-    return np.array([[f, 0.0, config.width_px / 2.0], [0.0, f, config.height_px / 2.0], [0.0, 0.0, 1.0]])
 
 
 def camera_pose(base_pose: tuple[float, float, float], config: CameraConfig) -> np.ndarray:
@@ -55,12 +50,10 @@ class RgbdRenderer:
     def __init__(self, raycaster: SceneRaycaster, config: CameraConfig) -> None:
         self.raycaster = raycaster
         self.config = config
-        self.K = intrinsics(config)
         h, w = config.height_px, config.width_px
-        u, v = np.meshgrid(np.arange(w, dtype=np.float64) + 0.5, np.arange(h, dtype=np.float64) + 0.5)
-        dirs = np.stack(
-            [(u - self.K[0, 2]) / self.K[0, 0], (v - self.K[1, 2]) / self.K[1, 1], np.ones_like(u)], axis=-1
-        ).reshape(-1, 3)
+        self.K = pinhole_from_hfov(w, h, config.hfov_deg)
+        rows, cols = np.mgrid[:h, :w].reshape(2, -1)
+        dirs = backproject(cols, rows, np.ones(h * w), self.K)  # rays through pixel centres, z = 1
         self._dirs_cam = dirs.astype(np.float32)
         self._inv_norm = (1.0 / np.linalg.norm(dirs, axis=1)).astype(np.float32)
         self._rays = np.empty((h * w, 6), dtype=np.float32)

@@ -184,7 +184,7 @@ def test_mismatched_image_sizes() -> None:
     _expect(
         _envelope(_body(rgb=np.zeros((10, 64, 3), np.uint8))),
         ErrorCode.INVALID,
-        "rgb must have shape 48x64x3, got 10x64x3",
+        "rgb is 64x10 but depth is 64x48",
     )
 
 

@@ -4,5 +4,5 @@ Both importers end in the same :class:`~sage.common.scene.Scene` the procedural 
 writes (``scene.json`` plus mesh files next to it), so rendering, ground truth, the demo and the
 evaluation run on an imported scene exactly as on a generated one. The pure parts (pose algebra,
 Collada parsing, labelling, slicing, scene assembly) take arrays and small records; file access
-lives in :mod:`.sdf`, :mod:`.meshes`, :mod:`.files` and the command line in :mod:`.cli`.
+lives in :mod:`.sdf` (a package), :mod:`.meshes`, :mod:`.files` and the command line in :mod:`.cli`.
 """

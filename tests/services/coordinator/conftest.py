@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
+from sage.common.geometry.frames import wrap_angle
 from sage.services.coordinator.commands import (
     CancelCommand,
     Command,
@@ -23,7 +24,7 @@ from sage.services.coordinator.commands import (
     SpinCommand,
 )
 from sage.services.coordinator.core import CoordinatorCore
-from sage.services.coordinator.grid import GridGeometry, segment_clear, wrap_angle
+from sage.services.coordinator.grid import GridGeometry, segment_clear
 from sage.services.coordinator.nodes import memory_node
 from sage.services.coordinator.observations import DetectionObservation, SimilarityObservation
 

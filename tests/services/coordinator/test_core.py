@@ -235,3 +235,23 @@ def test_status_before_any_task_is_idle():
     status = CoordinatorCore().status()
     assert status.outcome == "idle" and status.phase == "idle" and not status.done
     assert status.sources_alive == {"scorer": True, "detector": True, "memory": True}
+
+
+def test_task_record_sums_the_path_the_navigation_reports_cancelled_goals_included(harness):
+    core = CoordinatorCore()
+    assert core.record() is None
+    world = harness.world(core, harness.room(12.0, 6.0), (1.0, 3.0, 0.0), speed_m_s=0.05)
+    core.start_task("t1", "bed", now_s=0.0)
+    world.run_until(lambda w: bool(w.of_type(GotoCommand)), max_s=10.0)
+    goto = world.of_type(GotoCommand)[0][1]
+    assert goto.nav_timeout_s == core.config.behavior.nav_goto_timeout_s
+    core.cancel_task(world.now_s)
+    assert CancelCommand(goto.action_id) in core.tick(world.now_s)
+    record = core.record()
+    assert record is not None and record.outcome == "canceled" and not record.settled
+    # the cancelled goal's reply still arrives, with the metres the base drove before it stopped
+    assert core.on_action_result(goto.action_id, "canceled", "cancelled by request", path_length_m=0.35) is False
+    record = core.record()
+    assert record is not None and record.settled
+    assert record.path_length_m == 0.35
+    assert record.start_pose == (1.0, 3.0, 0.0) and record.task_id == "t1" and record.prompt == "bed"

@@ -11,7 +11,6 @@ from sage.services.coordinator.grid import (
     remap,
     segment_clear,
     validate_occupancy,
-    wrap_angle,
 )
 
 
@@ -76,9 +75,3 @@ def test_occupancy_validation_names_the_problem():
     with pytest.raises(ValueError, match=r"found \[-5, 50\]"):
         validate_occupancy(np.array([[0, 50], [-5, 100]], dtype=np.int8))
     validate_occupancy(np.array([[0, -1], [100, 0]], dtype=np.int8))
-
-
-def test_wrap_angle():
-    assert wrap_angle(np.array([np.pi, -np.pi, 3 * np.pi / 2, 0.1])).tolist() == pytest.approx(
-        [-np.pi, -np.pi, -np.pi / 2, 0.1]
-    )

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from sage.services.coordinator.grid import GridGeometry, wrap_angle
+from sage.common.geometry.frames import wrap_angle
+from sage.services.coordinator.grid import GridGeometry
 from sage.services.coordinator.visibility import VisibilityCaster
 
 RES = 0.1

@@ -73,6 +73,24 @@ def test_no_valid_depth_under_a_mask_gives_a_detection_but_no_node(
     assert result.nodes == ()
 
 
+def test_uint16_millimetre_depth_gives_the_nodes_of_metric_depth(
+    core: DetectorCore, frame: SyntheticFrame
+) -> None:
+    millimetres = np.round(frame.depth * 1000).astype(np.uint16)  # the synthetic depths are whole mm
+    metric = core.detect(frame.rgb, frame.depth, frame.K, frame.T_map_cam, "chair", frame.truth)
+    (node,) = core.detect(frame.rgb, millimetres, frame.K, frame.T_map_cam, "chair", frame.truth).nodes
+    np.testing.assert_array_equal(node.centroid, metric.nodes[0].centroid)
+    assert node.n_points == metric.nodes[0].n_points
+
+
+def test_a_frame_without_any_depth_return_is_valid_and_gives_no_node(
+    core: DetectorCore, frame: SyntheticFrame
+) -> None:
+    no_return = np.full_like(frame.depth, np.nan)
+    result = core.detect(frame.rgb, no_return, frame.K, frame.T_map_cam, "chair", frame.truth)
+    assert len(result.detections) == 1 and result.nodes == ()
+
+
 def bad_frames(frame: SyntheticFrame) -> list[tuple[dict[str, object], str]]:
     T_reflect = frame.T_map_cam.copy()
     T_reflect[:3, 0] *= -1
@@ -87,16 +105,22 @@ def bad_frames(frame: SyntheticFrame) -> list[tuple[dict[str, object], str]]:
     return [
         ({"rgb": frame.rgb.astype(np.float32)}, "rgb must have dtype uint8, got float32"),
         ({"rgb": frame.rgb[..., :2]}, "rgb must have shape NxNx3, got 240x320x2"),
-        ({"rgb": frame.rgb[:10]}, "rgb is 320x10; both sides must be at least 16 px"),
-        ({"depth": frame.depth.astype(np.float64)}, "depth must have dtype float32, got float64"),
-        ({"depth": frame.depth[:100]}, "depth must have shape 240x320, got 100x320"),
-        ({"depth": np.full_like(frame.depth, np.nan)}, "depth has no finite value"),
+        ({"rgb": frame.rgb[:10]}, "rgb is 320x10 but depth is 320x240"),
+        (
+            {"rgb": frame.rgb[:10], "depth": frame.depth[:10]},
+            r"the depth image is 320x10 px; each side must be 16\.\.8192 px",
+        ),
+        (
+            {"depth": frame.depth.astype(np.float64)},
+            r"depth must be a float32 \(metres\) or uint16 .* got float64",
+        ),
+        ({"depth": frame.depth[:100]}, "rgb is 320x240 but depth is 320x100"),
         ({"depth": negative}, "depth has 3 negative values"),
         ({"K": frame.K[:2]}, "K must have shape 3x3, got 2x3"),
         ({"K": frame.K.astype(np.float32)}, "K must have dtype float64, got float32"),
         ({"K": K_skew}, r"K must be a pinhole matrix"),
-        ({"T_map_cam": T_reflect}, "rotation block is not a rotation"),
-        ({"T_map_cam": T_scaled}, "rotation block is not a rotation"),
+        ({"T_map_cam": T_reflect}, r"rotation block has determinant -1; a rotation has determinant \+1"),
+        ({"T_map_cam": T_scaled}, "rotation block is not orthonormal"),
         ({"T_map_cam": T_row}, r"last row must be \[0, 0, 0, 1\]"),
         ({"T_map_cam": np.full((4, 4), np.nan)}, "T_map_cam must be finite"),
         ({"prompt": ""}, "prompt is empty"),

@@ -9,7 +9,7 @@ import pytest
 
 from sage.services.sim.config import CameraConfig
 from sage.services.sim.raycast import SceneRaycaster
-from sage.services.sim.render import RgbdRenderer, camera_pose, intrinsics
+from sage.services.sim.render import RgbdRenderer, camera_pose
 
 
 @pytest.fixture
@@ -27,8 +27,8 @@ def _lift(depth: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:
     return p_cam @ T[:3, :3].T + T[:3, 3]
 
 
-def test_intrinsics_follow_the_field_of_view() -> None:
-    K = intrinsics(CameraConfig())
+def test_intrinsics_follow_the_field_of_view(box_ahead) -> None:
+    K = RgbdRenderer(SceneRaycaster(box_ahead), CameraConfig()).K
     assert K[0, 0] == pytest.approx(160.0 / math.tan(math.radians(39.5)))
     assert K[1, 1] == K[0, 0] and (K[0, 2], K[1, 2]) == (160.0, 120.0)
 
