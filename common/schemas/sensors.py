@@ -13,6 +13,7 @@ from pydantic import Field, field_validator, model_validator
 
 from sage.common.arrays import ArraySpec
 from sage.common.geometry.camera import pinhole_from_hfov
+from sage.common.geometry.grid import OCCUPIED, UNKNOWN
 from sage.common.geometry.rgbd import check_rgbd
 from sage.common.schemas.base import Header, Message, Pose, register
 from sage.common.sim_truth import SimTruth
@@ -127,7 +128,7 @@ class OccupancyGrid(Message):
     @field_validator("data")
     @classmethod
     def _values(cls, data: np.ndarray) -> np.ndarray:
-        if data.size and (data.min() < -1 or data.max() > 100):
+        if data.size and (data.min() < UNKNOWN or data.max() > OCCUPIED):  # ROS: -1 or a percentage
             raise ValueError(f"occupancy values must lie in [-1, 100], got [{data.min()}, {data.max()}]")
         return data
 

@@ -27,6 +27,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from sage.common.geometry.camera import pinhole_from_hfov
 from sage.common.sim_truth import SimTruth
 
 BERT_SPECIAL_TOKENS = ("[PAD]", "[UNK]", "[CLS]", "[SEP]", "[MASK]")
@@ -87,8 +88,7 @@ def synthetic_frame(
         ids[rows, cols] = obj.instance_id
         depth[rows, cols] = obj.depth_m
         rgb[rows, cols] = (37 * obj.instance_id % 256, 91 * obj.instance_id % 256, 53 * obj.instance_id % 256)
-    focal = (width / 2.0) / np.tan(np.radians(hfov_deg) / 2.0)
-    K = np.array([[focal, 0.0, width / 2.0], [0.0, focal, height / 2.0], [0.0, 0.0, 1.0]])
+    K = pinhole_from_hfov(width, height, hfov_deg)
     T = np.eye(4)
     T[:3, :3] = np.array(
         [[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]

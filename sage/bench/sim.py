@@ -95,8 +95,8 @@ def _loop(scene_seed: int, sim_seconds: float, threads: int) -> dict[str, Any]:
     while sim.time_s < sim_seconds:
         if action is None or sim.action_status(action).done:
             finished += action is not None
-            iy, ix = divmod(int(cells[rng.integers(cells.size)]), gt.grid.width)
-            action = sim.goto(*gt.grid.center_of(iy, ix), timeout_s=60.0)
+            iy, ix = divmod(int(cells[rng.integers(cells.size)]), gt.grid.cols)
+            action = sim.goto(*gt.grid.cell_center(iy, ix), timeout_s=60.0)
             goals += 1
         t0 = time.perf_counter()
         sim.step(dt)

@@ -67,7 +67,7 @@ def oracle_goal(sim: SimCore, category: str, start_xy: tuple[float, float]) -> P
     best = int(np.argmin(from_start))
     if not np.isfinite(from_start.ravel()[best]):
         return None
-    return _facing(gt.grid.center_of(*divmod(best, gt.grid.width)), gt.instances_of(category))
+    return _facing(gt.grid.cell_center(*divmod(best, gt.grid.cols)), gt.instances_of(category))
 
 
 def _facing(xy: tuple[float, float], targets: list[InstanceInfo]) -> Pose2D:

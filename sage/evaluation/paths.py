@@ -22,15 +22,15 @@ def snap_to_navigable(
 ) -> tuple[int, int] | None:
     """The navigable cell holding ``xy``, else the nearest one within ``snap_m``; None if there is none."""
     grid = gt.grid
-    iy, ix = grid.cell_of(*xy)
-    if grid.contains_cell(iy, ix) and gt.navigable[iy, ix]:
+    iy, ix = grid.to_cell(*xy)
+    if grid.contains(iy, ix) and gt.navigable[iy, ix]:
         return iy, ix
     r = math.ceil(snap_m / grid.resolution_m)
     best: tuple[float, tuple[int, int]] | None = None
-    for jy in range(max(0, iy - r), min(grid.height, iy + r + 1)):
-        for jx in range(max(0, ix - r), min(grid.width, ix + r + 1)):
+    for jy in range(max(0, iy - r), min(grid.rows, iy + r + 1)):
+        for jx in range(max(0, ix - r), min(grid.cols, ix + r + 1)):
             if gt.navigable[jy, jx]:
-                cx, cy = grid.center_of(jy, jx)
+                cx, cy = grid.cell_center(jy, jx)
                 d = math.hypot(cx - xy[0], cy - xy[1])
                 if d <= snap_m and (best is None or d < best[0]):
                     best = (d, (jy, jx))
@@ -67,4 +67,4 @@ def shortest_path_xy(
             break
         cell = best[1]
         path.append(cell)
-    return [gt.grid.center_of(iy, ix) for iy, ix in path]
+    return [gt.grid.cell_center(iy, ix) for iy, ix in path]

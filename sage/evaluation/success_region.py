@@ -54,14 +54,8 @@ def in_view_mask(sim: SimCore, target: InstanceInfo, candidates: np.ndarray) -> 
     if cells.size == 0:
         return out
     grid, camera = sim.ground_truth.grid, sim.config.camera
-    iy, ix = np.divmod(cells, grid.width)
-    eye = np.column_stack(
-        [
-            grid.origin_xy[0] + (ix + 0.5) * grid.resolution_m,
-            grid.origin_xy[1] + (iy + 0.5) * grid.resolution_m,
-            np.full(cells.size, camera.mount_height_m),
-        ]
-    )
+    eye_x, eye_y = grid.cell_centers(*np.divmod(cells, grid.cols))
+    eye = np.column_stack([eye_x, eye_y, np.full(cells.size, camera.mount_height_m)])
     half_vfov = math.atan(math.tan(math.radians(camera.hfov_deg) / 2.0) * camera.height_px / camera.width_px)
     direction = box_points(target)[None, :, :] - eye[:, None, :]
     horizontal = np.hypot(direction[..., 0], direction[..., 1])

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from sage.common.geometry.grid import GridGeometry
 from sage.common.scene import Door, ObjectPose, SceneObject, Wall
 from sage.scenes.categories import CATEGORIES, COLORS, PlacementRule
 from sage.scenes.config import GeneratorConfig
@@ -25,7 +26,6 @@ from sage.services.sim.geometry import (
     rasterize,
     wall_solid,
 )
-from sage.services.sim.grid import GridSpec
 from sage.services.sim.navgrid import components, navigable_mask, near_mask
 
 SIDE_YAW = {"s": 0.0, "n": math.pi, "w": -math.pi / 2.0, "e": math.pi / 2.0}
@@ -58,7 +58,7 @@ class Furnisher:
         self.cfg = config
         lo = (min(r.x0 for r in rects), min(r.y0 for r in rects))
         hi = (max(r.x1 for r in rects), max(r.y1 for r in rects))
-        self.grid = GridSpec.covering(lo, hi, config.grid_resolution_m, margin_m=0.5)
+        self.grid = GridGeometry.covering(lo, hi, config.grid_resolution_m, margin_m=0.5)
         self.obstacles = rasterize(self.grid, [wall_solid(w) for w in walls], 0.0, config.body_height_m)
         gx, gy = self.grid.centers()
         self.inside = np.zeros(self.grid.shape, dtype=bool)
@@ -288,8 +288,8 @@ class Furnisher:
         if rows.size == 0:
             return self.obstacles, self.navigable
         pad = math.ceil((max(self.radii_m) + res / 2.0) / res) + 1
-        r0, r1 = max(0, rows.min() - pad), min(self.grid.height, rows.max() + pad + 1)
-        c0, c1 = max(0, cols.min() - pad), min(self.grid.width, cols.max() + pad + 1)
+        r0, r1 = max(0, rows.min() - pad), min(self.grid.rows, rows.max() + pad + 1)
+        c0, c1 = max(0, cols.min() - pad), min(self.grid.cols, cols.max() + pad + 1)
         dist = ndimage.distance_transform_edt(~footprint[r0:r1, c0:c1]) * res
         masks = []
         for radius, mask in zip(self.radii_m, self.navigable, strict=True):
@@ -303,9 +303,9 @@ class Furnisher:
         pad = math.ceil(self.cfg.reach_distance_m / res) + 1
         windows = [w for w in (footprint_window(self.grid, s) for s in solids) if w is not None]
         r0 = max(0, min(w[0][0] for w in windows) - pad)
-        r1 = min(self.grid.height, max(w[0][1] for w in windows) + pad)
+        r1 = min(self.grid.rows, max(w[0][1] for w in windows) + pad)
         c0 = max(0, min(w[1][0] for w in windows) - pad)
-        c1 = min(self.grid.width, max(w[1][1] for w in windows) + pad)
+        c1 = min(self.grid.cols, max(w[1][1] for w in windows) + pad)
         full = np.zeros(self.grid.shape, dtype=bool)
         for s in solids:
             paint_footprint(full, self.grid, s)

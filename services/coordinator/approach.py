@@ -16,7 +16,9 @@ from typing import Literal
 
 import numpy as np
 
-from .grid import FREE, GridGeometry, disk_cells, segment_clear
+from sage.common.geometry.grid import FREE, GridGeometry
+
+from .grid import disk_cells, segment_clear
 
 log = logging.getLogger(__name__)
 
@@ -58,7 +60,7 @@ def approach_pose(
     if not ok.any():
         return None
     rows, cols, dist = rows[ok], cols[ok], dist[ok]
-    xs, ys = geometry.cell_center(rows, cols)
+    xs, ys = geometry.cell_centers(rows, cols)
     cells_xy = np.stack([xs, ys], axis=1)
     if line_of_sight:
         clear = segment_clear(

@@ -24,10 +24,11 @@ from typing import Literal
 
 import numpy as np
 
+from sage.common.geometry.grid import GridGeometry
+
 from .behavior_tree import Node, Status, render, running_leaf
 from .commands import ACTION_STATES, ActionBook, ActionState, CaptureCommand, Command, MemoryQueryCommand
 from .config import CoordinatorConfig
-from .grid import GridGeometry
 from .nodes import SearchNode
 from .observations import DetectionObservation, SimilarityObservation
 from .search_blackboard import Outcome, Phase, SearchBlackboard, TaskSpec

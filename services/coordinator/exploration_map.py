@@ -24,18 +24,10 @@ import math
 import numpy as np
 
 from sage.common.geometry.frames import wrap_angle
+from sage.common.geometry.grid import FREE, OCCUPIED, UNKNOWN, GridGeometry
 
 from .config import ExplorationMapConfig
-from .grid import (
-    FREE,
-    OCCUPIED,
-    UNKNOWN,
-    Box,
-    GridGeometry,
-    disk_offsets,
-    remap,
-    union_boxes,
-)
+from .grid import Box, disk_offsets, remap, union_boxes
 from .visibility import VisibilityCaster
 
 

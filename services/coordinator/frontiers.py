@@ -12,8 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from sage.common.geometry.grid import FREE, UNKNOWN, GridGeometry
+
 from .config import FrontierConfig
-from .grid import FREE, UNKNOWN, Box, GridGeometry
+from .grid import Box
 
 _EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
 
@@ -137,7 +139,7 @@ class FrontierTracker:
                 self.config.min_cluster_cells,
                 self.config.max_cluster_cells,
             )
-            xs, ys = geometry.cell_center(centroids[:, 0] + r0, centroids[:, 1] + c0)
+            xs, ys = geometry.cell_centers(centroids[:, 0] + r0, centroids[:, 1] + c0)
             new_xy = np.stack([xs, ys], axis=1).reshape(-1, 2)
         old_xy = np.array([(f.x_m, f.y_m) for f in self.frontiers]).reshape(-1, 2)
         old_ids = np.array([f.frontier_id for f in self.frontiers], dtype=np.int64)

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from sage.common.geometry.grid import UNKNOWN, GridGeometry
+
 from .config import CostmapConfig, FusionConfig, FusionVariant
-from .grid import UNKNOWN, GridGeometry, disk_cells
+from .grid import disk_cells
 from .obstacles import inflation_cost
 
 SOURCES_OF_VARIANT: dict[FusionVariant, frozenset[str]] = {

@@ -1,82 +1,22 @@
-"""Grid geometry shared by every map of the coordinator (docs/architecture.md, "Grids").
+"""Grid helpers of the coordinator's maps (docs/architecture.md, "Grids"): boxes, remapping, disks, sight.
 
-All maps (exploration, value, confidence, relevance) live on the SLAM occupancy grid: same shape,
-resolution and origin, indexed ``[row, col] = [iy, ix]``. When the SLAM grid grows or moves, the maps are
-shifted into the new geometry (:func:`remap`) instead of being thrown away.
+All maps (exploration, value, confidence, relevance) live on the SLAM occupancy grid: same
+:class:`~sage.common.geometry.grid.GridGeometry`, indexed ``[row, col] = [iy, ix]``. When the SLAM
+grid grows or moves, the maps are shifted into the new geometry (:func:`remap`) instead of being
+thrown away.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
-UNKNOWN = -1
-FREE = 0
-OCCUPIED = 100
+from sage.common.geometry.grid import FREE, OCCUPIED, UNKNOWN, GridGeometry
 
 Box = tuple[int, int, int, int]
 """A rectangle of cells: (row_min, row_max, col_min, col_max), inclusive."""
-
-
-@dataclass(frozen=True)
-class GridGeometry:
-    """Shape, cell size and lower-left corner of a 2D grid in the map frame."""
-
-    rows: int
-    cols: int
-    resolution_m: float
-    origin_x_m: float
-    origin_y_m: float
-
-    def __post_init__(self) -> None:
-        if self.rows < 1 or self.cols < 1:
-            raise ValueError(f"grid must have at least one cell, got {self.rows}x{self.cols}")
-        if not (math.isfinite(self.resolution_m) and self.resolution_m > 0.0):
-            raise ValueError(f"resolution_m must be finite and positive, got {self.resolution_m}")
-        if not (math.isfinite(self.origin_x_m) and math.isfinite(self.origin_y_m)):
-            raise ValueError(f"origin must be finite, got ({self.origin_x_m}, {self.origin_y_m})")
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return (self.rows, self.cols)
-
-    def to_cell(self, x_m: float, y_m: float) -> tuple[int, int]:
-        """(row, col) of the cell containing a map point; may lie outside the grid."""
-        col = math.floor((x_m - self.origin_x_m) / self.resolution_m)
-        row = math.floor((y_m - self.origin_y_m) / self.resolution_m)
-        return row, col
-
-    def to_cells(self, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Vectorised :meth:`to_cell` for an (N, 2) array of map points."""
-        cols = np.floor((xy_m[:, 0] - self.origin_x_m) / self.resolution_m).astype(np.int64)
-        rows = np.floor((xy_m[:, 1] - self.origin_y_m) / self.resolution_m).astype(np.int64)
-        return rows, cols
-
-    def cell_center(self, row: float | np.ndarray, col: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Map coordinates of cell centres (works for fractional rows/cols too, e.g. centroids)."""
-        x = self.origin_x_m + (np.asarray(col, dtype=np.float64) + 0.5) * self.resolution_m
-        y = self.origin_y_m + (np.asarray(row, dtype=np.float64) + 0.5) * self.resolution_m
-        return x, y
-
-    def contains(self, row: int, col: int) -> bool:
-        return 0 <= row < self.rows and 0 <= col < self.cols
-
-    def cell_shift_to(self, other: GridGeometry) -> tuple[int, int] | None:
-        """Integer (rows, cols) to add to an index here to get the same cell in ``other``.
-
-        None when the two grids do not share cell boundaries (other resolution, or an origin moved by a
-        fraction of a cell), in which case maps cannot be carried over cell by cell.
-        """
-        if not math.isclose(self.resolution_m, other.resolution_m, rel_tol=1e-9):
-            return None
-        dc = (self.origin_x_m - other.origin_x_m) / self.resolution_m
-        dr = (self.origin_y_m - other.origin_y_m) / self.resolution_m
-        if abs(dc - round(dc)) > 1e-3 or abs(dr - round(dr)) > 1e-3:
-            return None
-        return round(dr), round(dc)
 
 
 def union_boxes(a: Box | None, b: Box | None) -> Box | None:

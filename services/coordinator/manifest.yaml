@@ -176,14 +176,14 @@ config:
   coordinator.behavior.no_nodes_grace_s: {default: 2.0, description: '''no frontiers and no memory nodes'' must hold this long to end a task'}
   coordinator.behavior.goto_timeout_s: {default: 120.0, description: 'a goto without a reply counts as failed'}
   coordinator.behavior.spin_timeout_s: {default: 30.0, description: 'a spin without a reply counts as failed'}
+  coordinator.behavior.nav_goto_timeout_s: {default: 60.0, description: 'time limit the navigation is given for one goal (sent with the request); below goto_timeout_s so the navigation, not the core, ends a slow goal'}
+  coordinator.behavior.nav_spin_timeout_s: {default: 20.0, description: 'time limit the navigation is given for one spin'}
   coordinator.behavior.replan_period_s: {default: 1.0, description: 'how often a running exploration goal is reviewed'}
   coordinator.behavior.switch_hysteresis: {default: 0.25, description: 'switch exploration goal only for a node scoring this much (relative) more'}
   coordinator.behavior.memory_query_period_s: {default: 2.0, description: 'period of memory queries during a task'}
   coordinator.behavior.top_k: {default: 10, description: 'memory retrieval top-k (DESIGN.md section 6)'}
   coordinator.behavior.default_time_limit_s: {default: 300.0, description: 'time limit when a task names none'}
   status_rate_hz: {default: 2.0, description: 'search/status publications per second'}
-  nav_timeout_s: {default: 90.0, description: 'how long a goto may take before it counts as timeout'}
-  spin_timeout_s: {default: 30.0, description: 'how long a spin may take before it counts as timeout'}
   nav_wall_factor: {default: 4.0, description: 'a nav request waits this many times its sim-time timeout in wall seconds, plus 10 s (a paced sim runs slower than real time)'}
   memory_timeout_s: {default: 5.0, description: 'how long a memory query may take before it is given up'}
   result_settle_s: {default: 2.0, description: 'wall seconds a finished search waits for its cancelled navigation to report the path it drove'}

@@ -14,7 +14,9 @@ import math
 import numpy as np
 from scipy import ndimage
 
-from .grid import OCCUPIED, GridGeometry, remap
+from sage.common.geometry.grid import OCCUPIED, GridGeometry
+
+from .grid import remap
 
 
 class ObstacleField:

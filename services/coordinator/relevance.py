@@ -24,8 +24,10 @@ import math
 
 import numpy as np
 
+from sage.common.geometry.grid import GridGeometry
+
 from .config import RelevanceMapConfig
-from .grid import GridGeometry, disk_cells, remap
+from .grid import disk_cells, remap
 from .value_map import angular_confidence, angular_sigma_rad
 from .visibility import VisibleCells
 

@@ -18,8 +18,10 @@ import math
 
 import numpy as np
 
+from sage.common.geometry.grid import GridGeometry
+
 from .config import ValueMapConfig
-from .grid import GridGeometry, disk_cells, remap
+from .grid import disk_cells, remap
 from .visibility import VisibilityCaster
 
 _RENORMALISE_BELOW = 1e-3

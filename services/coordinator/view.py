@@ -18,10 +18,10 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from PIL import Image as PilImage
 
+from sage.common.geometry.grid import FREE, OCCUPIED, GridGeometry
 from sage.common.schemas import Header, Image, ImageSet
 
 from .core import CoordinatorSnapshot
-from .grid import FREE, OCCUPIED, GridGeometry
 from .nodes import SearchNode
 
 _OCCUPANCY_CMAP = ListedColormap(["#b8b8b8", "#ffffff", "#202020"])  # unknown, free, occupied

@@ -24,8 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sage.common.geometry.frames import wrap_angle
-
-from .grid import OCCUPIED, GridGeometry
+from sage.common.geometry.grid import OCCUPIED, GridGeometry
 
 
 @dataclass(frozen=True)

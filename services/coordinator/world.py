@@ -20,6 +20,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sage.common.geometry.grid import GridGeometry
+
 from .approach import Pose2D, approach_pose
 from .config import CoordinatorConfig
 from .detections import DetectionTrack, DetectionTracker
@@ -36,7 +38,7 @@ from .fusion import (
     proximity_weight,
     source_weights,
 )
-from .grid import Box, GridGeometry, mask_box, pad_box, segment_clear, union_boxes, validate_occupancy
+from .grid import Box, mask_box, pad_box, segment_clear, union_boxes, validate_occupancy
 from .nodes import SearchNode, positions_xy
 from .observations import DetectionObservation
 from .obstacles import ObstacleField

@@ -23,10 +23,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sage.common.geometry.frames import wrap_angle
+from sage.common.geometry.grid import GridGeometry
 from sage.common.scene import MeshData, Scene
 from sage.common.sim_truth import SimTruth
 from sage.services.sim.config import SimConfig
-from sage.services.sim.grid import GridSpec
 from sage.services.sim.ground_truth import GroundTruth, visible_pixels
 from sage.services.sim.lidar import Lidar2D
 from sage.services.sim.mapping import LogOddsMapper
@@ -117,7 +117,7 @@ class SimCore:
         self.lidar = Lidar2D(self.raycaster, config.lidar)
         self.ground_truth = GroundTruth(scene, config.ground_truth, config.base, meshes)
         lo, hi = scene.bounds_xy()
-        self.map_grid = GridSpec.covering(lo, hi, config.mapping.resolution_m, config.mapping.margin_m)
+        self.map_grid = GridGeometry.covering(lo, hi, config.mapping.resolution_m, config.mapping.margin_m)
         self.mapper = LogOddsMapper(self.map_grid, config.mapping)
         self._categories = {o.id: o.category for o in scene.objects}
         start, self._depth_rng, self._lidar_rng, self._pose_rng = (
@@ -174,8 +174,8 @@ class SimCore:
         largest = 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
         cells = np.flatnonzero(labels == largest)
         cell = int(cells[self._start_rng.integers(cells.size)])
-        iy, ix = divmod(cell, self.ground_truth.grid.width)
-        x, y = self.ground_truth.grid.center_of(iy, ix)
+        iy, ix = divmod(cell, self.ground_truth.grid.cols)
+        x, y = self.ground_truth.grid.cell_center(iy, ix)
         return (x, y, float(self._start_rng.uniform(-math.pi, math.pi)))
 
     @property

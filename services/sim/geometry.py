@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sage.common.geometry.grid import GridGeometry
 from sage.common.scene import MeshData, Part, Scene, SceneObject, Wall, polygon_area
-from sage.services.sim.grid import GridSpec
 
 CYLINDER_SEGMENTS = 24
 WALL_COLOR_RGB = (0.86, 0.85, 0.82)
@@ -140,7 +140,7 @@ def solid_triangles(solid: Solid) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rasterize(
-    grid: GridSpec,
+    grid: GridGeometry,
     solids: Iterable[Solid],
     z_lo_m: float,
     z_hi_m: float,
@@ -162,7 +162,7 @@ def rasterize(
 
 def paint_footprint(
     mask: np.ndarray,
-    grid: GridSpec,
+    grid: GridGeometry,
     solid: Solid,
     subsamples: int = SUBSAMPLES_PER_CELL,
     z_band_m: tuple[float, float] | None = None,
@@ -174,23 +174,23 @@ def paint_footprint(
     (r0, r1), (c0, c1) = window
     res = grid.resolution_m
     offsets = (np.arange(subsamples) + 0.5) / subsamples
-    xs = grid.origin_xy[0] + (np.arange(c0, c1)[:, None] + offsets[None, :]).ravel() * res
-    ys = grid.origin_xy[1] + (np.arange(r0, r1)[:, None] + offsets[None, :]).ravel() * res
+    xs = grid.origin_x_m + (np.arange(c0, c1)[:, None] + offsets[None, :]).ravel() * res
+    ys = grid.origin_y_m + (np.arange(r0, r1)[:, None] + offsets[None, :]).ravel() * res
     px, py = np.meshgrid(xs, ys)
     inside = _inside(solid, px, py, z_band_m)
     cells = inside.reshape(r1 - r0, subsamples, c1 - c0, subsamples).any(axis=(1, 3))
     mask[r0:r1, c0:c1] |= cells
 
 
-def footprint_window(grid: GridSpec, solid: Solid) -> tuple[tuple[int, int], tuple[int, int]] | None:
+def footprint_window(grid: GridGeometry, solid: Solid) -> tuple[tuple[int, int], tuple[int, int]] | None:
     """Row and column ranges of the grid cells under the solid's bounding box (None if off the grid)."""
     corners = solid.corners_xy()
     lo, hi = corners.min(axis=0), corners.max(axis=0)
     res = grid.resolution_m
-    c0 = max(0, math.floor((lo[0] - grid.origin_xy[0]) / res))
-    c1 = min(grid.width, math.floor((hi[0] - grid.origin_xy[0]) / res) + 1)
-    r0 = max(0, math.floor((lo[1] - grid.origin_xy[1]) / res))
-    r1 = min(grid.height, math.floor((hi[1] - grid.origin_xy[1]) / res) + 1)
+    c0 = max(0, math.floor((lo[0] - grid.origin_x_m) / res))
+    c1 = min(grid.cols, math.floor((hi[0] - grid.origin_x_m) / res) + 1)
+    r0 = max(0, math.floor((lo[1] - grid.origin_y_m) / res))
+    r1 = min(grid.rows, math.floor((hi[1] - grid.origin_y_m) / res) + 1)
     if c0 >= c1 or r0 >= r1:
         return None
     return (r0, r1), (c0, c1)

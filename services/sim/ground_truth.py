@@ -18,10 +18,10 @@ import numpy as np
 from matplotlib.path import Path as PolygonPath
 from scipy import ndimage
 
+from sage.common.geometry.grid import GridGeometry
 from sage.common.scene import MeshData, Room, Scene
 from sage.services.sim.config import BaseConfig, GroundTruthConfig
 from sage.services.sim.geometry import Solid, footprint_window, paint_footprint, rasterize, scene_solids
-from sage.services.sim.grid import GridSpec
 from sage.services.sim.navgrid import clearance_m, grid_graph, navigable_mask, near_mask
 
 
@@ -54,7 +54,7 @@ class GroundTruth:
         self.config = config
         self.base = base
         lo, hi = scene.bounds_xy()
-        self.grid = GridSpec.covering(lo, hi, config.resolution_m, config.margin_m)
+        self.grid = GridGeometry.covering(lo, hi, config.resolution_m, config.margin_m)
         solids = scene_solids(scene, meshes)
         self.obstacles = rasterize(self.grid, solids, 0.0, base.body_height_m)
         self.room_ids = self._room_raster(scene.rooms)
@@ -103,8 +103,8 @@ class GroundTruth:
 
     def room_at(self, x: float, y: float) -> Room | None:
         """The room whose polygon holds the point (by its grid cell), or None outside every room."""
-        iy, ix = self.grid.cell_of(x, y)
-        if not self.grid.contains_cell(iy, ix):
+        iy, ix = self.grid.to_cell(x, y)
+        if not self.grid.contains(iy, ix):
             return None
         rid = int(self.room_ids[iy, ix])
         return self._rooms.get(rid)
@@ -157,17 +157,17 @@ class GroundTruth:
     def sample_field(self, field: np.ndarray, xy: tuple[float, float], snap_m: float = 0.3) -> float:
         """Read a distance field at a point, snapping to the nearest navigable cell within ``snap_m``."""
         x, y = xy
-        iy, ix = self.grid.cell_of(x, y)
-        if self.grid.contains_cell(iy, ix) and self.navigable[iy, ix]:
+        iy, ix = self.grid.to_cell(x, y)
+        if self.grid.contains(iy, ix) and self.navigable[iy, ix]:
             return float(field[iy, ix])
         res = self.grid.resolution_m
         r = math.ceil(snap_m / res)
         best = math.inf
-        for jy in range(max(0, iy - r), min(self.grid.height, iy + r + 1)):
-            for jx in range(max(0, ix - r), min(self.grid.width, ix + r + 1)):
+        for jy in range(max(0, iy - r), min(self.grid.rows, iy + r + 1)):
+            for jx in range(max(0, ix - r), min(self.grid.cols, ix + r + 1)):
                 if not self.navigable[jy, jx]:
                     continue
-                cx, cy = self.grid.center_of(jy, jx)
+                cx, cy = self.grid.cell_center(jy, jx)
                 hop = math.hypot(cx - x, cy - y)
                 if hop <= snap_m:
                     best = min(best, hop + float(field[jy, jx]))
@@ -175,28 +175,28 @@ class GroundTruth:
 
     def clearance_at(self, x: float, y: float) -> float:
         """Distance (m) from the point's cell to the nearest true obstacle; 0 off the grid."""
-        iy, ix = self.grid.cell_of(x, y)
-        if not self.grid.contains_cell(iy, ix):
+        iy, ix = self.grid.to_cell(x, y)
+        if not self.grid.contains(iy, ix):
             return 0.0
         return float(self.clearance_m[iy, ix])
 
     def contact_point(self, x: float, y: float) -> tuple[float, float]:
         """Where a base whose disc would be centred at ``(x, y)`` touches the world: the nearest true
         obstacle cell's centre, or the point itself where it leaves the building or has no obstacle near."""
-        iy, ix = self.grid.cell_of(x, y)
-        if not self.grid.contains_cell(iy, ix) or self.clearance_m[iy, ix] >= self.base.radius_m:
+        iy, ix = self.grid.to_cell(x, y)
+        if not self.grid.contains(iy, ix) or self.clearance_m[iy, ix] >= self.base.radius_m:
             return x, y
         if self._nearest is None:
             self._nearest = ndimage.distance_transform_edt(
                 ~self.obstacles, return_distances=False, return_indices=True
             )
         oy, ox = self._nearest[:, iy, ix]
-        return self.grid.center_of(int(oy), int(ox))
+        return self.grid.cell_center(int(oy), int(ox))
 
     def collides(self, x: float, y: float) -> bool:
         """Would the base's disc centred here overlap true geometry (or leave the building)?"""
-        iy, ix = self.grid.cell_of(x, y)
-        if not self.grid.contains_cell(iy, ix) or self.room_ids[iy, ix] == 0:
+        iy, ix = self.grid.to_cell(x, y)
+        if not self.grid.contains(iy, ix) or self.room_ids[iy, ix] == 0:
             return True
         return bool(self.clearance_m[iy, ix] < self.base.radius_m)
 

@@ -13,10 +13,8 @@ import math
 
 import numpy as np
 
+from sage.common.geometry.grid import FREE, OCCUPIED, UNKNOWN, GridGeometry
 from sage.services.sim.config import MappingConfig
-from sage.services.sim.grid import GridSpec
-
-UNKNOWN, FREE, OCCUPIED = -1, 0, 100
 
 
 def _logit(p: float) -> float:
@@ -26,7 +24,7 @@ def _logit(p: float) -> float:
 class LogOddsMapper:
     """An occupancy grid over a fixed extent, updated one scan at a time."""
 
-    def __init__(self, grid: GridSpec, config: MappingConfig) -> None:
+    def __init__(self, grid: GridGeometry, config: MappingConfig) -> None:
         self.grid = grid
         self.config = config
         self.log_odds = np.zeros(grid.shape, dtype=np.float32)
@@ -82,8 +80,8 @@ class LogOddsMapper:
 
     def _cells_mask(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         mask = np.zeros(self.grid.shape, dtype=bool)
-        iy, ix = self.grid.cells_of(np.stack([px, py], axis=-1))
-        inside = (iy >= 0) & (iy < self.grid.height) & (ix >= 0) & (ix < self.grid.width)
+        iy, ix = self.grid.to_cells(np.stack([px, py], axis=-1))
+        inside = (iy >= 0) & (iy < self.grid.rows) & (ix >= 0) & (ix < self.grid.cols)
         mask[iy[inside], ix[inside]] = True
         return mask
 

@@ -32,9 +32,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from sage.common.geometry.frames import wrap_angle
+from sage.common.geometry.grid import OCCUPIED, UNKNOWN, GridGeometry
 from sage.services.sim.config import BaseConfig, NavigationConfig
-from sage.services.sim.grid import GridSpec
-from sage.services.sim.mapping import OCCUPIED, UNKNOWN
 from sage.services.sim.navgrid import clearance_m, grid_graph, trace_path
 
 ActionState = Literal["running", "succeeded", "failed", "timeout", "canceled"]
@@ -65,13 +64,15 @@ class ActionStatus:
 class Costmap:
     """Cost per metre of entering each cell (inf: lethal or forbidden) on the SLAM map's grid."""
 
-    grid: GridSpec
+    grid: GridGeometry
     cost_per_m: np.ndarray
     lethal: np.ndarray
     occupied: np.ndarray
 
 
-def build_costmap(occupancy: np.ndarray, grid: GridSpec, base: BaseConfig, nav: NavigationConfig) -> Costmap:
+def build_costmap(
+    occupancy: np.ndarray, grid: GridGeometry, base: BaseConfig, nav: NavigationConfig
+) -> Costmap:
     """Inflate the SLAM map into a costmap (see the module docstring)."""
     if occupancy.shape != grid.shape or occupancy.dtype != np.int8:
         raise ValueError(
@@ -104,16 +105,16 @@ def plan_path(
 ) -> np.ndarray:
     """Waypoints (N x 2, map frame) from the start to the goal, or :class:`PlanningError`."""
     grid = costmap.grid
-    gy, gx = grid.cell_of(*goal_xy)
-    if not grid.contains_cell(gy, gx):
+    gy, gx = grid.to_cell(*goal_xy)
+    if not grid.contains(gy, gx):
         raise PlanningError("goal_outside_map", f"goal {goal_xy} lies outside the map")
-    sy, sx = grid.cell_of(*start_xy)
-    if not grid.contains_cell(sy, sx):
+    sy, sx = grid.to_cell(*start_xy)
+    if not grid.contains(sy, sx):
         raise PlanningError("no_path", f"start {start_xy} lies outside the map")
     cost = costmap.cost_per_m
     if not np.isfinite(cost[sy, sx]):
         cost = _escape_costs(costmap, sy, sx)
-    start = sy * grid.width + sx
+    start = sy * grid.cols + sx
     dist, pred = grid_graph(grid.shape).shortest(
         cost, np.array([start]), grid.resolution_m, predecessors=True
     )
@@ -128,10 +129,9 @@ def plan_path(
                 raise PlanningError("goal_in_obstacle", f"goal {goal_xy} lies in an obstacle on the map")
             raise PlanningError("no_path", f"no path on the map from {start_xy} to {goal_xy}")
         target = near
-    cells = trace_path(pred, target[0] * grid.width + target[1], start)
-    rows, cols = np.divmod(np.asarray(cells), grid.width)
-    xs = grid.origin_xy[0] + (cols + 0.5) * grid.resolution_m
-    ys = grid.origin_xy[1] + (rows + 0.5) * grid.resolution_m
+    cells = trace_path(pred, target[0] * grid.cols + target[1], start)
+    rows, cols = np.divmod(np.asarray(cells), grid.cols)
+    xs, ys = grid.cell_centers(rows, cols)
     points = [start_xy, *zip(xs.tolist(), ys.tolist(), strict=True)]
     if goal_exact:
         points[-1] = goal_xy
@@ -143,8 +143,8 @@ def _escape_costs(costmap: Costmap, sy: int, sx: int) -> np.ndarray:
     ones) become expensive instead of forbidden, so the plan's first stretch is the cheapest way out."""
     grid = costmap.grid
     r = math.ceil(ESCAPE_RADIUS_M / grid.resolution_m)
-    y0, y1 = max(0, sy - r), min(grid.height, sy + r + 1)
-    x0, x1 = max(0, sx - r), min(grid.width, sx + r + 1)
+    y0, y1 = max(0, sy - r), min(grid.rows, sy + r + 1)
+    x0, x1 = max(0, sx - r), min(grid.cols, sx + r + 1)
     yy, xx = np.mgrid[y0:y1, x0:x1]
     near = (yy - sy) ** 2 + (xx - sx) ** 2 <= r * r
     cost = costmap.cost_per_m.copy()
@@ -155,11 +155,11 @@ def _escape_costs(costmap: Costmap, sy: int, sx: int) -> np.ndarray:
 
 
 def _nearest_cell(
-    allowed: np.ndarray, iy: int, ix: int, grid: GridSpec, radius_m: float
+    allowed: np.ndarray, iy: int, ix: int, grid: GridGeometry, radius_m: float
 ) -> tuple[int, int] | None:
     r = math.ceil(radius_m / grid.resolution_m)
-    y0, y1 = max(0, iy - r), min(grid.height, iy + r + 1)
-    x0, x1 = max(0, ix - r), min(grid.width, ix + r + 1)
+    y0, y1 = max(0, iy - r), min(grid.rows, iy + r + 1)
+    x0, x1 = max(0, ix - r), min(grid.cols, ix + r + 1)
     window = allowed[y0:y1, x0:x1]
     if not window.any():
         return None
@@ -231,7 +231,7 @@ class MapSource(Protocol):
     def occupancy(self) -> np.ndarray: ...
 
 
-def path_blocked(occupancy: np.ndarray, grid: GridSpec, points: np.ndarray, lethal_m: float) -> bool:
+def path_blocked(occupancy: np.ndarray, grid: GridGeometry, points: np.ndarray, lethal_m: float) -> bool:
     """Does any point's cell lie within the lethal zone of an occupied cell (as in the costmap)?
 
     Only occupied cells near the points are looked at, through a k-d tree, so checking a path after
@@ -240,10 +240,10 @@ def path_blocked(occupancy: np.ndarray, grid: GridSpec, points: np.ndarray, leth
     if points.size == 0:
         return False
     res = grid.resolution_m
-    iy, ix = grid.cells_of(points)
+    iy, ix = grid.to_cells(points)
     reach = math.ceil(lethal_m / res) + 2
-    y0, y1 = max(0, int(iy.min()) - reach), min(grid.height, int(iy.max()) + reach + 1)
-    x0, x1 = max(0, int(ix.min()) - reach), min(grid.width, int(ix.max()) + reach + 1)
+    y0, y1 = max(0, int(iy.min()) - reach), min(grid.rows, int(iy.max()) + reach + 1)
+    x0, x1 = max(0, int(ix.min()) - reach), min(grid.cols, int(ix.max()) + reach + 1)
     if y0 >= y1 or x0 >= x1:
         return False
     oy, ox = np.nonzero(occupancy[y0:y1, x0:x1] == OCCUPIED)
@@ -259,7 +259,9 @@ def path_blocked(occupancy: np.ndarray, grid: GridSpec, points: np.ndarray, leth
 class Navigator:
     """Runs one navigation action at a time on the SLAM map and turns it into velocity commands."""
 
-    def __init__(self, nav: NavigationConfig, base: BaseConfig, grid: GridSpec, slam_map: MapSource) -> None:
+    def __init__(
+        self, nav: NavigationConfig, base: BaseConfig, grid: GridGeometry, slam_map: MapSource
+    ) -> None:
         self.nav = nav
         self.base = base
         self.grid = grid
@@ -445,8 +447,8 @@ class Navigator:
             action.blocked_since_s = None
         if bumped_at is None:
             return
-        cell = self.grid.cell_of(*bumped_at)
-        new_bump = self.grid.contains_cell(*cell) and cell not in self._bumps
+        cell = self.grid.to_cell(*bumped_at)
+        new_bump = self.grid.contains(*cell) and cell not in self._bumps
         if new_bump:
             self._bumps.add(cell)
         first = action.blocked_since_s is None

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sage.common.geometry.camera import backproject, pinhole_from_hfov
+from sage.common.geometry.frames import check_rigid
 from sage.services.sim.config import CameraConfig
 from sage.services.sim.raycast import SceneRaycaster
 
@@ -61,9 +62,7 @@ class RgbdRenderer:
 
     def render(self, T_map_cam: np.ndarray, noise: np.random.Generator | None = None) -> RenderedImages:
         """Images seen from ``T_map_cam``; depth noise (if configured) is drawn from ``noise``."""
-        T = np.asarray(T_map_cam, dtype=np.float64)
-        if T.shape != (4, 4) or not np.isfinite(T).all():
-            raise ValueError(f"T_map_cam must be a finite 4x4 matrix, got shape {T.shape}")
+        T = check_rigid(np.asarray(T_map_cam, dtype=np.float64), "T_map_cam")
         h, w = self.config.height_px, self.config.width_px
         rot = T[:3, :3].astype(np.float32)
         self._rays[:, :3] = T[:3, 3].astype(np.float32)

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sage.common.geometry.grid import GridGeometry
 from sage.common.scene import MeshData, ObjectPose, Part, Room, Scene, SceneObject, Wall
 from sage.scenes.importers.config import ImportConfig
 from sage.scenes.importers.labels import (
@@ -45,7 +46,6 @@ from sage.scenes.importers.sdf import ImportedModel, ImportedVisual, ImportedWor
 from sage.scenes.importers.slicing import band_occupancy, fill_cavities, merge_cells, rectangle_walls
 from sage.scenes.importers.surfaces import Rgb, Surface, area_weighted_color, merge
 from sage.scenes.importers.transforms import yaw_frame, yaw_of
-from sage.services.sim.grid import GridSpec
 
 MAX_PARTS = 64
 """The scene format's limit of parts per object."""
@@ -329,7 +329,9 @@ def structure_walls(surfaces: Sequence[Surface], config: ImportConfig) -> list[W
     points = np.concatenate([s.vertices[np.unique(s.triangles)] for s in in_band])
     lo, hi = points[:, :2].min(axis=0), points[:, :2].max(axis=0)
     res = config.grid_resolution_m
-    grid = GridSpec.covering((float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])), res, margin_m=res)
+    grid = GridGeometry.covering(
+        (float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])), res, margin_m=res
+    )
     mask = fill_cavities(
         band_occupancy(grid, in_band, config.band_low_m, config.band_high_m), config.max_cavity_width_m / res
     )

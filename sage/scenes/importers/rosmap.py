@@ -22,12 +22,11 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from sage.common.geometry.grid import FREE, OCCUPIED, UNKNOWN
 from sage.common.scene import Room, Scene, SceneObject
 from sage.scenes.importers.assemble import AssembledScene, ObjectRecord
 from sage.scenes.importers.config import ImportConfig
 from sage.scenes.importers.slicing import merge_cells, rectangle_walls
-
-OCCUPIED, FREE, UNKNOWN = 100, 0, -1
 
 
 class MapMetadata(BaseModel):

@@ -21,9 +21,9 @@ from collections.abc import Iterator, Sequence
 import numpy as np
 from scipy import ndimage
 
+from sage.common.geometry.grid import GridGeometry
 from sage.common.scene import Wall
 from sage.scenes.importers.surfaces import Surface
-from sage.services.sim.grid import GridSpec
 
 SAMPLE_CHUNK = 1_000_000
 """Most lattice points generated at once (keeps memory flat for very large triangles)."""
@@ -37,7 +37,11 @@ CellRect = tuple[int, int, int, int]
 
 
 def band_occupancy(
-    grid: GridSpec, surfaces: Sequence[Surface], z_lo_m: float, z_hi_m: float, spacing_m: float | None = None
+    grid: GridGeometry,
+    surfaces: Sequence[Surface],
+    z_lo_m: float,
+    z_hi_m: float,
+    spacing_m: float | None = None,
 ) -> np.ndarray:
     """HxW bool mask of cells holding surface material between ``z_lo_m`` and ``z_hi_m``."""
     if not z_lo_m < z_hi_m:
@@ -67,8 +71,8 @@ def band_occupancy(
             group = inset[steps == k]
             for points in _lattice_points(group, int(k)):
                 inside = (points[:, 2] >= z_lo_m) & (points[:, 2] <= z_hi_m)
-                iy, ix = grid.cells_of(points[inside, :2])
-                on_grid = (iy >= 0) & (iy < grid.height) & (ix >= 0) & (ix < grid.width)
+                iy, ix = grid.to_cells(points[inside, :2])
+                on_grid = (iy >= 0) & (iy < grid.rows) & (ix >= 0) & (ix < grid.cols)
                 mask[iy[on_grid], ix[on_grid]] = True
     return mask
 

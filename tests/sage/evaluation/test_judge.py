@@ -127,7 +127,7 @@ def test_each_instance_must_be_near_and_in_view() -> None:
     facing_left_bed = math.atan2(0.6 - spot[1], 0.7 - spot[0])
     assert sim.visible_pixels([2], (*spot, facing_left_bed))[2] >= MIN_VISIBLE_PX
     region = success_region(sim, "bed")
-    assert not region.mask[sim.ground_truth.grid.cell_of(*spot)]
-    assert region.mask[sim.ground_truth.grid.cell_of(1.7, 1.7)]  # in front of the left bed
+    assert not region.mask[sim.ground_truth.grid.to_cell(*spot)]
+    assert region.mask[sim.ground_truth.grid.to_cell(1.7, 1.7)]  # in front of the left bed
     verdict = judge(sim, "bed", "bed", "found", "", (2.0, 2.0, 0.0), (*spot, facing_left_bed), 2.0, 10.0)
     assert verdict.success_thesis and not verdict.success

@@ -40,7 +40,7 @@ def test_oracle_and_shortest_path_go_round_the_wall(fresh_walled_sim: SimCore) -
     assert goal is not None and goal[0] > 4.0
     region = success_region(sim, "bed").mask
     path = shortest_path_xy(gt, region, (1.0, 3.4))
-    assert path[0] == gt.grid.center_of(*gt.grid.cell_of(1.0, 3.4))
+    assert path[0] == gt.grid.cell_center(*gt.grid.to_cell(1.0, 3.4))
     assert min(y for _, y in path) < 1.4  # through the door
     length = sum(math.dist(a, b) for a, b in itertools.pairwise(path))
     assert length == pytest.approx(gt.geodesic_distance((1.0, 3.4), region), abs=1e-6)
@@ -61,4 +61,4 @@ def test_oracle_backs_off_when_nothing_close_has_the_target_in_view() -> None:
     can = sim.ground_truth.instances_of("trash can")[0]
     assert distance_to_footprint(goal[:2], can.footprint_xy) > 0.5
     region = success_region(sim, "trash can")
-    assert region.in_view and region.mask[sim.ground_truth.grid.cell_of(goal[0], goal[1])]
+    assert region.in_view and region.mask[sim.ground_truth.grid.to_cell(goal[0], goal[1])]

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
+from sage.common.geometry.grid import GridGeometry
 from sage.common.scene import ObjectPose, SceneObject
 from sage.scenes.categories import CATEGORIES, COLORS, ROOM_PRIORS
 from sage.services.sim.geometry import part_solid, rasterize
-from sage.services.sim.grid import GridSpec
 
 PLACED_ON_OR_HUNG = {
     r.category for rules in ROOM_PRIORS.values() for r in rules if r.placement in ("on", "wall_mounted")
@@ -69,7 +69,7 @@ def test_what_the_base_can_hit_the_lidar_plane_crosses(name: str, corner: int) -
         parts=cat.build(w, d, h),
     )
     solids = [part_solid(obj, p, {}) for p in obj.parts]
-    grid = GridSpec.covering((-1.5, -1.5), (1.5, 1.5), 0.01, 0.0)
+    grid = GridGeometry.covering((-1.5, -1.5), (1.5, 1.5), 0.01, 0.0)
     body = rasterize(grid, solids, 0.0, 1.0)
     plane = rasterize(grid, solids, 0.25, 0.25)
     assert body.any()

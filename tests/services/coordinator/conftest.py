@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from sage.common.geometry.frames import wrap_angle
+from sage.common.geometry.grid import GridGeometry
 from sage.services.coordinator.commands import (
     CancelCommand,
     Command,
@@ -24,7 +25,7 @@ from sage.services.coordinator.commands import (
     SpinCommand,
 )
 from sage.services.coordinator.core import CoordinatorCore
-from sage.services.coordinator.grid import GridGeometry, segment_clear
+from sage.services.coordinator.grid import segment_clear
 from sage.services.coordinator.nodes import memory_node
 from sage.services.coordinator.observations import DetectionObservation, SimilarityObservation
 

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
+from sage.common.geometry.grid import GridGeometry
 from sage.services.coordinator.approach import approach_pose
-from sage.services.coordinator.grid import GridGeometry
 from sage.services.coordinator.obstacles import ObstacleField
 
 RES = 0.05

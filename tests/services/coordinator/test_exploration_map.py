@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 
+from sage.common.geometry.grid import GridGeometry
 from sage.services.coordinator.config import ExplorationMapConfig
 from sage.services.coordinator.exploration_map import ExplorationMap, explored_values, inflated_values
-from sage.services.coordinator.grid import GridGeometry
 from sage.services.coordinator.obstacles import ObstacleField
 from sage.services.coordinator.visibility import VisibilityCaster
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sage.common.geometry.grid import GridGeometry
 from sage.services.coordinator.config import FrontierConfig
 from sage.services.coordinator.frontiers import FrontierTracker, cluster_centroids, frontier_mask, match_ids
-from sage.services.coordinator.grid import GridGeometry
 
 U, F, W = -1, 0, 100  # unknown, free, wall
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sage.common.geometry.grid import GridGeometry
 from sage.services.coordinator.config import CostmapConfig, FusionConfig
 from sage.services.coordinator.fusion import (
     aggregated_cost,
@@ -17,7 +18,6 @@ from sage.services.coordinator.fusion import (
     proximity_weight,
     source_weights,
 )
-from sage.services.coordinator.grid import GridGeometry
 
 ALL_ALIVE = {"scorer": True, "detector": True, "memory": True}
 

@@ -1,35 +1,17 @@
-"""Grid geometry helpers: conversions, remapping, disks and line of sight."""
+"""The coordinator's grid helpers: remapping, disks, line of sight and occupancy validation."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from sage.common.geometry.grid import GridGeometry
 from sage.services.coordinator.grid import (
-    GridGeometry,
     disk_cells,
     remap,
     segment_clear,
     validate_occupancy,
 )
-
-
-def test_cells_and_centres_follow_the_architecture_convention():
-    g = GridGeometry(10, 20, 0.5, -1.0, 2.0)
-    assert g.to_cell(-1.0, 2.0) == (0, 0)
-    assert g.to_cell(0.74, 2.26) == (0, 3)
-    x, y = g.cell_center(1, 3)
-    assert (float(x), float(y)) == pytest.approx((-1.0 + 3.5 * 0.5, 2.0 + 1.5 * 0.5))
-    assert not g.contains(10, 0) and g.contains(9, 19)
-
-
-def test_geometry_rejects_nonsense():
-    with pytest.raises(ValueError, match="at least one cell"):
-        GridGeometry(0, 5, 0.05, 0.0, 0.0)
-    with pytest.raises(ValueError, match="resolution_m"):
-        GridGeometry(5, 5, -0.05, 0.0, 0.0)
-    with pytest.raises(ValueError, match="origin"):
-        GridGeometry(5, 5, 0.05, float("nan"), 0.0)
 
 
 def test_remap_shifts_by_whole_cells_and_refuses_fractions():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sage.services.coordinator.grid import GridGeometry
+from sage.common.geometry.grid import GridGeometry
 from sage.services.coordinator.obstacles import ObstacleField, inflation_cost
 
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from sage.common.geometry.grid import GridGeometry
 from sage.services.coordinator.config import CoordinatorConfig, RelevanceMapConfig
-from sage.services.coordinator.grid import GridGeometry
 from sage.services.coordinator.relevance import RelevanceMap, radial_weight, relevance_weight
 from sage.services.coordinator.visibility import VisibilityCaster
 

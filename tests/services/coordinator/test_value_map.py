@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from sage.common.geometry.grid import GridGeometry
 from sage.services.coordinator.config import ValueMapConfig
-from sage.services.coordinator.grid import GridGeometry
 from sage.services.coordinator.value_map import ValueMap, angular_confidence, fused_confidence, fused_value
 from sage.services.coordinator.visibility import VisibilityCaster
 

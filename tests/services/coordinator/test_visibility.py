@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sage.common.geometry.frames import wrap_angle
-from sage.services.coordinator.grid import GridGeometry
+from sage.common.geometry.grid import GridGeometry
 from sage.services.coordinator.visibility import VisibilityCaster
 
 RES = 0.1

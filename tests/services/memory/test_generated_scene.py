@@ -29,7 +29,7 @@ def _survey(sim: SimCore) -> list[RGBDObservation]:
         iy, ix = np.nonzero(gt.navigable & (gt.room_ids == room.id))
         if iy.size == 0:
             continue
-        centres = np.array([gt.grid.center_of(int(a), int(b)) for a, b in zip(iy, ix, strict=True)])
+        centres = np.array([gt.grid.cell_center(int(a), int(b)) for a, b in zip(iy, ix, strict=True)])
         x, y = centres[np.argmin(np.linalg.norm(centres - np.mean(room.polygon_xy, axis=0), axis=1))]
         for k in range(8):
             sim.reset(start_pose=(float(x), float(y), k * math.pi / 4.0))

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from sage.common.geometry.grid import FREE, UNKNOWN
 from sage.common.sim_truth import SimTruth
 from sage.scenes.generator import generate_scene
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore, slide_along
-from sage.services.sim.mapping import FREE, UNKNOWN
 from sage.services.sim.render import camera_pose
 
 RADIUS = SimConfig().base.radius_m
@@ -171,7 +171,7 @@ def test_the_map_starts_from_one_scan_and_grows_at_its_rate(room_scene) -> None:
     sim = SimCore(room_scene(), SimConfig(start_pose=(3.0, 2.0, 0.0)), seed=0)
     occ = sim.occupancy()
     assert occ.grid.dtype == np.int8 and occ.resolution_m == 0.05
-    iy, ix = sim.map_grid.cell_of(3.0, 2.0)
+    iy, ix = sim.map_grid.to_cell(3.0, 2.0)
     assert occ.grid[iy, ix] == FREE and (occ.grid == UNKNOWN).any()
     assert sim.mapper.scans == 1
     sim.step(1.0)
@@ -204,7 +204,7 @@ def test_reaches_an_object_in_a_generated_home() -> None:
     iy, ix = np.unravel_index(
         np.argmin(np.where(region, gt.distance_field(_cell(gt, start)), np.inf)), region.shape
     )
-    goal = gt.grid.center_of(int(iy), int(ix))
+    goal = gt.grid.cell_center(int(iy), int(ix))
     action = sim.goto(*goal, timeout_s=240.0)
     run(sim, action, limit_s=240.0)
     assert sim.action_status(action).state == "succeeded", sim.action_status(action)
@@ -216,7 +216,7 @@ def test_reaches_an_object_in_a_generated_home() -> None:
 
 def _cell(gt, pose) -> np.ndarray:
     mask = np.zeros(gt.grid.shape, dtype=bool)
-    mask[gt.grid.cell_of(pose[0], pose[1])] = True
+    mask[gt.grid.to_cell(pose[0], pose[1])] = True
     return mask
 
 

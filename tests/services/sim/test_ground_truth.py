@@ -18,7 +18,7 @@ def _gt(scene, meshes=None) -> GroundTruth:
 
 def _cell_mask(gt: GroundTruth, x: float, y: float) -> np.ndarray:
     mask = np.zeros(gt.grid.shape, dtype=bool)
-    mask[gt.grid.cell_of(x, y)] = True
+    mask[gt.grid.to_cell(x, y)] = True
     return mask
 
 
@@ -54,7 +54,7 @@ def test_geodesic_distance_goes_through_the_door_or_nowhere(two_rooms) -> None:
 
 def test_a_start_just_off_the_navigable_grid_snaps_to_it(room_scene) -> None:
     gt = _gt(room_scene())
-    assert not gt.navigable[gt.grid.cell_of(0.2, 2.0)]
+    assert not gt.navigable[gt.grid.to_cell(0.2, 2.0)]
     d = gt.geodesic_distance((0.2, 2.0), _cell_mask(gt, 3.025, 2.025))
     assert 2.8 < d < 2.9
     assert math.isinf(gt.geodesic_distance((-5.0, 2.0), _cell_mask(gt, 3.025, 2.025)))
@@ -88,7 +88,7 @@ def test_overhangs_above_the_base_do_not_collide(room_scene, make_box) -> None:
     shelf = make_box(1, 3.0, 2.0, (0.6, 0.6, 0.2), z=1.5)
     gt = _gt(room_scene(objects=[shelf]))
     assert not gt.collides(3.0, 2.0)
-    assert gt.footprint_mask([1])[gt.grid.cell_of(3.0, 2.0)]
+    assert gt.footprint_mask([1])[gt.grid.to_cell(3.0, 2.0)]
 
 
 def test_mesh_objects_have_footprints(room_scene) -> None:
@@ -105,8 +105,8 @@ def test_mesh_objects_have_footprints(room_scene) -> None:
         parts=[Part(shape="mesh", size_m=(1.0, 1.0, 1.0), mesh_file="t.ply")],
     )
     gt = _gt(room_scene(objects=[obj]), {"t.ply": mesh})
-    assert gt.obstacles[gt.grid.cell_of(2.7, 1.7)]  # near the right-angle corner
-    assert not gt.obstacles[gt.grid.cell_of(3.4, 2.4)]  # beyond the slanted face
+    assert gt.obstacles[gt.grid.to_cell(2.7, 1.7)]  # near the right-angle corner
+    assert not gt.obstacles[gt.grid.to_cell(3.4, 2.4)]  # beyond the slanted face
     assert gt.instances[1].centroid_xyz == pytest.approx((3.0, 2.0, 0.5))
 
 

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from sage.common.geometry.grid import FREE, OCCUPIED, UNKNOWN, GridGeometry
 from sage.common.scene import Scene
 from sage.services.sim.config import LidarConfig, MappingConfig
-from sage.services.sim.grid import GridSpec
 from sage.services.sim.lidar import Lidar2D
-from sage.services.sim.mapping import FREE, OCCUPIED, UNKNOWN, LogOddsMapper
+from sage.services.sim.mapping import LogOddsMapper
 from sage.services.sim.raycast import SceneRaycaster
 
 
@@ -21,9 +21,9 @@ def room_with_box(room_scene, make_box):
     return room_scene(width=6.0, height=4.0, objects=[make_box(1, 4.5, 2.0, (0.4, 0.4, 1.0))])
 
 
-def _grid(scene: Scene) -> GridSpec:
+def _grid(scene: Scene) -> GridGeometry:
     lo, hi = scene.bounds_xy()
-    return GridSpec.covering(lo, hi, 0.05, 1.0)
+    return GridGeometry.covering(lo, hi, 0.05, 1.0)
 
 
 def _beam(lidar: Lidar2D, angle: float) -> int:
@@ -47,7 +47,7 @@ def test_no_return_beyond_range_is_inf(room_scene) -> None:
     assert ranges[_beam(lidar, math.pi / 2)] == pytest.approx(1.95, abs=1e-4)
 
 
-def _mapped(scene, pose, lidar_config: LidarConfig | None = None) -> tuple[np.ndarray, GridSpec]:
+def _mapped(scene, pose, lidar_config: LidarConfig | None = None) -> tuple[np.ndarray, GridGeometry]:
     lidar = Lidar2D(SceneRaycaster(scene), lidar_config or LidarConfig())
     grid = _grid(scene)
     mapper = LogOddsMapper(grid, MappingConfig())
@@ -55,8 +55,8 @@ def _mapped(scene, pose, lidar_config: LidarConfig | None = None) -> tuple[np.nd
     return mapper.occupancy(), grid
 
 
-def _at(occupancy: np.ndarray, grid: GridSpec, x: float, y: float) -> int:
-    iy, ix = grid.cell_of(x, y)
+def _at(occupancy: np.ndarray, grid: GridGeometry, x: float, y: float) -> int:
+    iy, ix = grid.to_cell(x, y)
     return int(occupancy[iy, ix])
 
 

@@ -7,12 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from sage.common.geometry.grid import FREE, OCCUPIED, UNKNOWN, GridGeometry
 from sage.services.sim.config import BaseConfig, NavigationConfig
-from sage.services.sim.grid import GridSpec
-from sage.services.sim.mapping import FREE, OCCUPIED, UNKNOWN
 from sage.services.sim.navigation import Navigator, PlanningError, build_costmap, path_blocked, plan_path
 
-GRID = GridSpec(origin_xy=(0.0, 0.0), resolution_m=0.05, shape=(80, 120))  # 6 x 4 m
+GRID = GridGeometry(80, 120, 0.05, 0.0, 0.0)  # 6 x 4 m
 BASE, NAV = BaseConfig(), NavigationConfig()
 
 
@@ -70,7 +69,7 @@ def test_goal_in_an_obstacle_moves_within_tolerance() -> None:
     end = path[-1]
     costmap = build_costmap(walled(), GRID, BASE, NAV)
     assert math.dist(end, (3.0, 0.8)) <= 0.5
-    assert not costmap.lethal[GRID.cell_of(*end)]
+    assert not costmap.lethal[GRID.to_cell(*end)]
 
 
 def test_a_start_inside_the_lethal_zone_steps_out() -> None:
@@ -84,7 +83,7 @@ def test_path_blocked_matches_the_costmap() -> None:
     points = np.array([[x, 1.0] for x in np.arange(0.5, 5.5, 0.05)])
     assert path_blocked(occ, GRID, points, BASE.radius_m + NAV.lethal_padding_m)
     free_points = points[points[:, 0] < 2.5]
-    iy, ix = GRID.cells_of(free_points)
+    iy, ix = GRID.to_cells(free_points)
     assert not costmap.lethal[iy, ix].any()
     assert not path_blocked(occ, GRID, free_points, BASE.radius_m + NAV.lethal_padding_m)
 
@@ -156,10 +155,10 @@ def test_a_bump_marks_the_map_for_later_plans_and_replans_at_once() -> None:
     action = nav.goto((5.0, 2.0), None, 60.0, 0.0, (1.0, 2.0, 0.0))
     _, version = nav.costmap()
     nav.on_motion(0.0, (2.0, 2.0), 0.1, (1.8, 2.0, 0.0))
-    assert nav.occupancy()[GRID.cell_of(2.0, 2.0)] == OCCUPIED
-    assert fake.grid[GRID.cell_of(2.0, 2.0)] == FREE  # the SLAM map itself is untouched
+    assert nav.occupancy()[GRID.to_cell(2.0, 2.0)] == OCCUPIED
+    assert fake.grid[GRID.to_cell(2.0, 2.0)] == FREE  # the SLAM map itself is untouched
     costmap, new_version = nav.costmap()
-    assert new_version != version and costmap.lethal[GRID.cell_of(2.0, 2.0)]
+    assert new_version != version and costmap.lethal[GRID.to_cell(2.0, 2.0)]
     follower = nav._actions[action].follower
     assert follower is not None
     passing = follower.path[np.abs(follower.path[:, 0] - 2.0) < 0.1]

@@ -96,5 +96,7 @@ def test_depth_noise_grows_with_depth_and_is_seeded(box_ahead) -> None:
 
 def test_bad_camera_pose_is_refused(box_ahead) -> None:
     renderer = RgbdRenderer(SceneRaycaster(box_ahead), CameraConfig())
-    with pytest.raises(ValueError, match="finite 4x4"):
+    with pytest.raises(ValueError, match="T_map_cam must be finite"):
         renderer.render(np.full((4, 4), np.nan))
+    with pytest.raises(ValueError, match="T_map_cam's rotation block has determinant -1"):
+        renderer.render(np.diag([1.0, 1.0, -1.0, 1.0]))

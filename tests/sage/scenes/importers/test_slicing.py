@@ -7,17 +7,17 @@ import math
 import numpy as np
 import pytest
 
+from sage.common.geometry.grid import GridGeometry
 from sage.scenes.importers.slicing import band_occupancy, fill_cavities, merge_cells, rectangle_walls
 from sage.scenes.importers.surfaces import box_surface
 from sage.scenes.importers.transforms import pose_matrix
 from sage.services.sim.geometry import rasterize, wall_solid
-from sage.services.sim.grid import GridSpec
 
 GREY = (0.5, 0.5, 0.5)
 
 
-def grid(lo: tuple[float, float], hi: tuple[float, float]) -> GridSpec:
-    return GridSpec.covering(lo, hi, 0.05, margin_m=0.05)
+def grid(lo: tuple[float, float], hi: tuple[float, float]) -> GridGeometry:
+    return GridGeometry.covering(lo, hi, 0.05, margin_m=0.05)
 
 
 def test_a_box_wall_marks_exactly_its_outline_cells() -> None:
@@ -26,10 +26,10 @@ def test_a_box_wall_marks_exactly_its_outline_cells() -> None:
     g = grid((-0.5, -0.5), (2.5, 0.5))
     mask = band_occupancy(g, [wall], 0.05, 1.0)
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    assert g.center_of(rows[0], 0)[1] == pytest.approx(-0.075) and g.center_of(rows[-1], 0)[
+    assert g.cell_center(rows[0], 0)[1] == pytest.approx(-0.075) and g.cell_center(rows[-1], 0)[
         1
     ] == pytest.approx(0.075)
-    assert g.center_of(0, cols[0])[0] == pytest.approx(0.025) and g.center_of(0, cols[-1])[
+    assert g.cell_center(0, cols[0])[0] == pytest.approx(0.025) and g.cell_center(0, cols[-1])[
         0
     ] == pytest.approx(1.975)
     # the band slices the four side faces: the outline of 40 x 4 cells is 2 * 40 + 2 * 2 cells; the
@@ -91,7 +91,7 @@ def test_rectangle_walls_rasterise_back_to_their_cells() -> None:
     mask[4:18, 3:5] = True
     origin = (-1.0, 2.0)
     walls = rectangle_walls(merge_cells(mask, 40), origin, 0.05, 2.5)
-    g = GridSpec(origin_xy=origin, resolution_m=0.05, shape=mask.shape)
+    g = GridGeometry(*mask.shape, 0.05, *origin)
     assert (rasterize(g, [wall_solid(w) for w in walls], 0.0, 1.0) == mask).all()
     assert all(w.height_m == 2.5 for w in walls)
 
