@@ -38,7 +38,8 @@ def check_pinhole(K: object) -> np.ndarray:
         or not np.array_equal(K[2], [0.0, 0.0, 1.0])
     ):
         raise ValueError(
-            f"K must be a pinhole matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, got {K.tolist()}"
+            "K must be a pinhole matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, "
+            f"got {K.tolist()}"
         )
     return K
 

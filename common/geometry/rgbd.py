@@ -45,9 +45,10 @@ def check_rgbd(
     ``depth`` HxW float32 metres (0, NaN, infinity: no return; negative values are refused) or uint16
     units of ``1 / depth_units_per_m`` metres (millimetres unless a camera says otherwise); ``rgb``
     uint8 HxWx3; ``K`` a float64 pinhole matrix (:func:`check_pinhole`); ``T_map_cam`` a float64 rigid
-    camera-to-map transform (:func:`check_rigid`); ``instance_ids`` the simulator's HxW id image, if any. Each side must lie in ``min_side_px``..8192. A frame without a
-    single return is valid (a camera facing the sky or covered): cores report it, they do not fail on
-    it. Raises ValueError naming the first problem found.
+    camera-to-map transform (:func:`check_rigid`); ``instance_ids`` the simulator's HxW id image, if any.
+    Each side must lie in ``min_side_px``..8192. A frame without a single return is valid (a camera
+    facing the sky or covered): cores report it, they do not fail on it. Raises ValueError naming the
+    first problem found.
     """
     if not isinstance(depth, np.ndarray) or depth.dtype not in (np.float32, np.uint16) or depth.ndim != 2:
         found = (
@@ -70,8 +71,8 @@ def check_rgbd(
         negative = (depth < 0) & np.isfinite(depth)  # -inf is a return below the range (REP 117)
         if negative.any():
             raise ValueError(
-                f"depth has {int(negative.sum())} negative values (down to {float(depth[negative].min()):.3g} m); "
-                "depth is metres >= 0"
+                f"depth has {int(negative.sum())} negative values "
+                f"(down to {float(depth[negative].min()):.3g} m); depth is metres >= 0"
             )
     check_pinhole(K)
     check_rigid(T_map_cam, "T_map_cam")
