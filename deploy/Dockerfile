@@ -40,13 +40,19 @@ ENV NVIDIA_VISIBLE_DEVICES=all NVIDIA_DRIVER_CAPABILITIES=compute,utility
 RUN sed '/^open3d-cpu/d' requirements.txt > requirements-cuda.txt \
     && pip install -c constraints.txt -r requirements-cuda.txt open3d==0.20.0 nvidia-ml-py
 
-FROM deps-${VARIANT} AS app
-COPY README.md ./
+FROM base AS wheel
+# The package as a wheel: setup.py maps common/ and services/ to sage/common and sage/services.
+COPY README.md setup.py ./
 COPY sage ./sage
 COPY common ./common
 COPY services ./services
+RUN pip wheel --no-deps --wheel-dir /wheels .
+
+FROM deps-${VARIANT} AS app
+# Only the installed wheel enters the image, not the source folders: in WORKDIR they would be imported in
+# its place by `python -m` (the sage/ folder lacks common/ and services/).
 # --no-deps: the dependencies are in place (and the cuda variant swapped open3d-cpu for open3d).
-RUN pip install --no-deps . \
+RUN --mount=type=bind,from=wheel,source=/wheels,target=/wheels pip install --no-deps /wheels/*.whl \
     && useradd --system --uid 10001 --create-home --home-dir /var/lib/sage sage \
     && mkdir -p /var/lib/sage/memory && chown sage:sage /var/lib/sage/memory
 # `sage-healthcheck SERVICE`: the compose health checks (liveliness token plus health query over Zenoh).

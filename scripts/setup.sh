@@ -18,13 +18,25 @@ if ! "$PYTHON" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
   exit 1
 fi
 
-stamp=".venv/.installed-$(cat pyproject.toml constraints.txt | sha256sum | cut -c1-16)"
-if [ -f "$stamp" ]; then
-  exit 0
+# The package is installed in strict editable mode: a tree of links under build/ in which sage/common and
+# sage/services are common/ and services/ (setup.py), as in a wheel, so that type checkers see what Python
+# imports. The links are made for the files present at install time: when a package file is added, moved
+# or removed (the second stamp, a hash of their names), the tree is made again, which takes seconds.
+package_files() { find sage common services -name __pycache__ -prune -o -type f -print | LC_ALL=C sort; }
+stamp=".venv/.installed-$(cat pyproject.toml setup.py constraints.txt | sha256sum | cut -c1-16)"
+linked=".venv/.linked-$(package_files | sha256sum | cut -c1-16)"
+strict=(--no-build-isolation --config-settings editable_mode=strict)
+if [ ! -f "$stamp" ]; then
+  [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
+  echo "setup: installing pinned dependencies into .venv (torch is large: several minutes the first time)"
+  .venv/bin/python -m pip install -q --upgrade "pip>=24"
+  .venv/bin/python -m pip install -q "setuptools>=77"  # the build backend, for --no-build-isolation
+  .venv/bin/python -m pip install -q -c constraints.txt "${strict[@]}" -e '.[dev]'
+  rm -f .venv/.installed-* .venv/.linked-*
+  touch "$stamp" "$linked"
+elif [ ! -f "$linked" ] || ! .venv/bin/python -P -c 'import sage.common, sage.services' 2>/dev/null; then
+  echo "setup: package files changed: linking them into build/ again"
+  .venv/bin/python -m pip install -q --no-deps "${strict[@]}" -e .
+  rm -f .venv/.linked-*
+  touch "$linked"
 fi
-[ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
-echo "setup: installing pinned dependencies into .venv (torch is large: several minutes the first time)"
-.venv/bin/python -m pip install -q --upgrade "pip>=24"
-.venv/bin/python -m pip install -q -c constraints.txt -e '.[dev]'
-rm -f .venv/.installed-*
-touch "$stamp"

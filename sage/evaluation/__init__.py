@@ -2,7 +2,7 @@
 
 - :mod:`.judge`: one query against ground truth (both success definitions, SPL eq. 41, failure modes)
 - :mod:`.success_region`: where success is possible (near a target, with a target in view)
-- :mod:`.config`, :mod:`.episodes`: experiments as YAML (``configs/eval``), splits, seeded episodes
+- :mod:`.config`, :mod:`.episodes`: experiments as YAML (``configs/``), splits, seeded episodes
 - :mod:`.episode`, :mod:`.oracle`, :mod:`.probes`: one episode in a worker, the ground-truth oracle,
   stage timing and per-track fused scores
 - :mod:`.harness`, :mod:`.results`: parallel, resumable runs into ``results.jsonl`` and ``run.json``

@@ -1,6 +1,6 @@
 """Evaluation configs: which scenes, start poses and queries, which methods ("arms"), which limits.
 
-An experiment (E1 to E5 of the thesis, chapter 5) is one YAML file under ``configs/eval/``. It names a
+An experiment (E1 to E5 of the thesis, chapter 5) is one YAML file under ``evaluation/configs/``. It names a
 split of scene seeds, how many start poses per scene, how many queries per episode, the time limit, and
 a list of arms. An arm is a policy (``sage`` or the ground-truth ``oracle``), a memory mode, and
 overrides of the :class:`~sage.stack.StackConfig` as dotted paths (``coordinator.fusion.beta: 0.0``);
@@ -30,8 +30,9 @@ SPLITS: dict[str, tuple[int, ...]] = {
 }
 """Scene seeds of each split: ``generate_scene(seed)`` builds the home."""
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs" / "eval"
-"""Where named configs live (``sage eval --config NAME`` reads ``CONFIG_DIR / NAME.yaml``)."""
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+"""Where named configs live (``sage eval --config NAME`` reads ``CONFIG_DIR / NAME.yaml``): package data,
+so that an installed wheel or image has them."""
 
 Policy = Literal["sage", "oracle"]
 MemoryMode = Literal["persistent", "off"]
@@ -203,7 +204,7 @@ def named_configs(directory: Path = CONFIG_DIR) -> dict[str, Path]:
 
 
 def load_eval_config(name_or_path: str, overrides: list[str] | None = None) -> EvalConfig:
-    """A config by name (``configs/eval/NAME.yaml``) or by path, with ``key=value`` overrides.
+    """A config by name (``evaluation/configs/NAME.yaml``) or by path, with ``key=value`` overrides.
 
     Overrides address the experiment's own fields (``workers=1``, ``num_scenes=3``), parsed as YAML.
     """

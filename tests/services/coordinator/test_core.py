@@ -250,7 +250,9 @@ def test_task_record_sums_the_path_the_navigation_reports_cancelled_goals_includ
     record = core.record()
     assert record is not None and record.outcome == "canceled" and not record.settled
     # the cancelled goal's reply still arrives, with the metres the base drove before it stopped
-    assert core.on_action_result(goto.action_id, "canceled", "cancelled by request", path_length_m=0.35) is False
+    assert (
+        core.on_action_result(goto.action_id, "canceled", "cancelled by request", path_length_m=0.35) is False
+    )
     record = core.record()
     assert record is not None and record.settled
     assert record.path_length_m == 0.35
