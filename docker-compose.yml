@@ -1,10 +1,12 @@
 # The SAGE stack in containers: a Zenoh router, the five services, Prometheus and Grafana.
 #
-#   docker compose --profile cpu up                      # everything on the sim backends, no GPU needed
-#   docker compose --profile cpu up --scale detector=2   # two detector replicas share the frames
-#   docker compose --profile gpu up                      # scorer (BLIP-2), detector (YOLO-E) and memory
-#                                                        # (TSDF on CUDA:0) on an NVIDIA GPU, weights from ./models
-#   docker compose exec coordinator sage search bed toilet --connect tcp/zenoh:7447
+#   docker compose up                         # everything on the built-in simulator and the sim backends
+#                                             # (.env sets COMPOSE_PROFILES=cpu), no GPU needed
+#   docker compose up --scale detector=2      # two detector replicas share the frames
+#   COMPOSE_PROFILES=gpu docker compose up    # scorer (BLIP-2), detector (YOLO-E) and memory (TSDF on
+#                                             # CUDA:0) on an NVIDIA GPU, weights from ./models, and
+#                                             # dcgm-exporter; or set COMPOSE_PROFILES=gpu in .env
+#   docker compose run --rm sage search bed   # any `sage` command against the running stack
 #
 # Grafana on http://127.0.0.1:3000 (dashboard "SAGE"), Prometheus on http://127.0.0.1:9090, the router on
 # tcp/127.0.0.1:7447 for `sage ping` and `sage search` from the host. Remote memory offload:
@@ -21,7 +23,12 @@ x-sage: &sage
   build: &sage-build
     context: .
     dockerfile: deploy/Dockerfile
-    args: { VARIANT: cpu }
+    # SAGE_VERSION (from .env) and SAGE_REVISION (`SAGE_REVISION=$(git rev-parse HEAD) docker compose
+    # build`) label the image: docker inspect shows which code a container runs.
+    args: &sage-build-args
+      VARIANT: cpu
+      SAGE_VERSION: ${SAGE_VERSION:?set in .env}
+      SAGE_REVISION: ${SAGE_REVISION:-unknown}
   init: true
   restart: unless-stopped
   stop_grace_period: 20s
@@ -34,7 +41,9 @@ x-sage-cuda: &sage-cuda
   image: sage:cuda
   build:
     <<: *sage-build
-    args: { VARIANT: cuda }
+    args:
+      <<: *sage-build-args
+      VARIANT: cuda
   volumes: ["./models:/models:ro"]
   deploy:
     resources:
@@ -55,18 +64,21 @@ x-scorer-env: &scorer-env
   SAGE_SCORER__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
   SAGE_SCORER__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
   SAGE_SCORER__METRICS_PORT: "9100"
+  SAGE_SCORER__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
 
 x-detector-env: &detector-env
   SAGE_DETECTOR__ZENOH__MODE: client
   SAGE_DETECTOR__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
   SAGE_DETECTOR__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
   SAGE_DETECTOR__METRICS_PORT: "9100"
+  SAGE_DETECTOR__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
 
 x-memory-env: &memory-env
   SAGE_MEMORY__ZENOH__MODE: client
   SAGE_MEMORY__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
   SAGE_MEMORY__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
   SAGE_MEMORY__METRICS_PORT: "9100"
+  SAGE_MEMORY__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
   SAGE_MEMORY__SNAPSHOT__DIRECTORY: /var/lib/sage/memory
 
 services:
@@ -91,6 +103,7 @@ services:
       SAGE_SIM__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
       SAGE_SIM__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
       SAGE_SIM__METRICS_PORT: "9100"
+      SAGE_SIM__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
       SAGE_SIM__SCENE_SEED: ${SAGE_SCENE_SEED:-1}
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "sim"] }
 
@@ -102,6 +115,7 @@ services:
       SAGE_COORDINATOR__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
       SAGE_COORDINATOR__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
       SAGE_COORDINATOR__METRICS_PORT: "9100"
+      SAGE_COORDINATOR__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "coordinator"] }
 
   # -- profile cpu: the perception services on their sim backends (the default config) ---------------
@@ -165,6 +179,34 @@ services:
     volumes: ["./models:/models:ro", "memory-data:/var/lib/sage/memory"]
     networks: { default: { aliases: [memory] } }
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "memory"] }
+
+  # -- the command line: `docker compose run --rm sage COMMAND ...` (search, cancel, ping, view, ...) ---
+  # In a profile of its own, so `up` does not start it; `run` starts it whatever the profiles.
+  sage:
+    image: sage:cpu
+    build: *sage-build
+    profiles: [cli]
+    init: true
+    depends_on:
+      zenoh: { condition: service_healthy }
+    environment:
+      SAGE_CONNECT: tcp/zenoh:7447
+      SAGE_ROBOT: ${SAGE_ROBOT_ID:-robot0}
+    command: ["ping"]
+
+  # -- profile gpu: the GPU's own figures (memory, utilisation, power) for the dashboard's GPU row ----
+  dcgm-exporter:
+    image: nvcr.io/nvidia/k8s/dcgm-exporter:3.3.7-3.5.0-ubuntu22.04
+    profiles: [gpu]
+    restart: unless-stopped
+    expose: ["9400"]
+    deploy:
+      resources:
+        reservations:
+          devices:
+            - driver: nvidia
+              count: all
+              capabilities: [gpu]
 
   # -- observability ----------------------------------------------------------------------------------
   prometheus:

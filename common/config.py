@@ -46,9 +46,32 @@ class ZenohConfig(StrictModel):
     config_file: str | None = Field(
         default=None, description="a zenoh JSON5 file; the fields above override it only where set explicitly"
     )
+    lease_s: float = Field(
+        default=3.0,
+        gt=0.0,
+        le=60.0,
+        description="a peer silent this long (a frozen process) is dropped and its liveliness tokens with it",
+    )
     user: str | None = Field(default=None, description="user name for Zenoh user/password authentication")
     password_file: str | None = Field(
         default=None, description="file holding the password (kept out of configs)"
+    )
+
+
+class StampLimits(StrictModel):
+    """How far a received stamp may lead the receiving service's clock (:mod:`sage.common.stamps`)."""
+
+    max_skew_s: float = Field(
+        default=2.0,
+        gt=0.0,
+        le=3600.0,
+        description="seconds a stamp may lead the clock beyond its expected run",
+    )
+    max_rate: float = Field(
+        default=10.0,
+        gt=0.0,
+        le=1000.0,
+        description="clock seconds per wall second a sender may run (above any sim time_scale in use)",
     )
 
 
@@ -63,7 +86,16 @@ class ServiceSettings(StrictModel):
     )
     zenoh: ZenohConfig = Field(default_factory=ZenohConfig)
     metrics_port: int = Field(default=0, ge=0, le=65535, description="Prometheus port; 0 picks a free one")
-    metrics_host: str = "0.0.0.0"
+    metrics_host: str = Field(
+        default="127.0.0.1", description="address the metrics endpoint binds; 0.0.0.0 to let others scrape"
+    )
+    stamps: StampLimits = Field(default_factory=StampLimits)
+    stall_after_s: float = Field(
+        default=5.0,
+        gt=0.0,
+        le=600.0,
+        description="a loop or the request workers making no progress this long withdraw the liveliness token",
+    )
     max_message_bytes: int = Field(default=64 * 1024 * 1024, gt=0)
     log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
 

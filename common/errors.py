@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from enum import IntEnum
 
+from sage.common.bounded_text import truncate
+
 
 class ErrorCode(IntEnum):
     MALFORMED = 100
@@ -31,9 +33,14 @@ class ErrorCode(IntEnum):
 
 
 class SageError(Exception):
-    """An error with a code from :class:`ErrorCode`; the message tells the user what was wrong."""
+    """An error with a code from :class:`ErrorCode`; the message tells the user what was wrong.
+
+    The message is cut to :data:`~sage.common.bounded_text.MAX_MESSAGE_CHARS`, so one that quotes a
+    peer's text still fits an error reply.
+    """
 
     def __init__(self, code: ErrorCode, message: str) -> None:
+        message = truncate(message)
         super().__init__(message)
         self.code = code
         self.message = message

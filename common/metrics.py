@@ -22,6 +22,8 @@ from prometheus_client import (
     start_http_server,
 )
 
+from sage.common.gpu_memory import ProcessGpuMemory, torch_memory
+
 log = logging.getLogger(__name__)
 
 BYTE_BUCKETS = tuple(float(2**k) for k in range(8, 27, 2))
@@ -76,12 +78,14 @@ class ServiceMetrics:
             buckets=BYTE_BUCKETS,
             registry=r,
         )
-        self._queue_depth = Gauge(
-            "sage_queue_depth", "Items waiting in a queue", [*labels, "queue"], registry=r
-        )
         self._gpu = Gauge(
-            "sage_gpu_memory_bytes", "GPU memory used by this process", [*labels, "kind"], registry=r
+            "sage_gpu_memory_bytes",
+            "GPU memory of this process: kind=process from NVML's per-process query (every framework), "
+            "torch_allocated/torch_reserved/torch_peak from torch's allocator",
+            [*labels, "kind"],
+            registry=r,
         )
+        self._gpu_process = ProcessGpuMemory()
         self._up = Gauge("sage_service_up", "1 while the service is active", labels, registry=r)
         self._extra: dict[str, Gauge | Counter] = {}
 
@@ -117,9 +121,6 @@ class ServiceMetrics:
     def observe_message_bytes(self, key: str, size: int) -> None:
         self._bytes.labels(**self._l(), key=key).observe(size)
 
-    def set_queue_depth(self, queue: str, depth: int) -> None:
-        self._queue_depth.labels(**self._l(), queue=queue).set(depth)
-
     def set_up(self, up: bool) -> None:
         self._up.labels(**self._l()).set(1.0 if up else 0.0)
 
@@ -143,24 +144,13 @@ class ServiceMetrics:
         family.labels(**self._l(), **labels).inc(amount)
 
     def update_gpu_memory(self) -> None:
-        """Torch allocator figures and, through NVML, the device's used memory; silent without CUDA."""
-        try:
-            import torch
-        except ImportError:
-            return
-        if not torch.cuda.is_available():
-            return
-        self._gpu.labels(**self._l(), kind="allocated").set(torch.cuda.memory_allocated())
-        self._gpu.labels(**self._l(), kind="reserved").set(torch.cuda.memory_reserved())
-        self._gpu.labels(**self._l(), kind="peak").set(torch.cuda.max_memory_allocated())
-        try:
-            import pynvml
-
-            pynvml.nvmlInit()
-            handle = pynvml.nvmlDeviceGetHandleByIndex(torch.cuda.current_device())
-            self._gpu.labels(**self._l(), kind="device_used").set(pynvml.nvmlDeviceGetMemoryInfo(handle).used)
-        except Exception as exc:  # NVML is optional: no driver library, no permission
-            log.debug("NVML unavailable: %s", exc)
+        """This process's GPU memory (:mod:`sage.common.gpu_memory`); no series where no source can say."""
+        figures: dict[str, int] = dict(torch_memory())
+        used = self._gpu_process.used_bytes()
+        if used is not None:
+            figures["process"] = used
+        for kind, value in figures.items():
+            self._gpu.labels(**self._l(), kind=kind).set(value)
 
     def serve(self, port: int, host: str = "0.0.0.0") -> int:
         """Start the HTTP endpoint; returns the bound port (``port`` 0 picks a free one)."""

@@ -10,6 +10,11 @@ the ``manifest.yaml`` beside it (:mod:`sage.common.ports`). The runtime itself d
 service has and no manifest lists: the health queryable ``health/<service>/<instance>`` (``sage.Empty``
 to ``sage.ServiceHealth``, what ``sage ping`` asks) and the liveliness token
 ``alive/<service>/<instance>``.
+
+Liveliness means "working", not just "connected": a watchdog in :meth:`Service.run` withdraws the
+token while any loop has finished no iteration, or the request workers (which answer health) have run
+nothing, for ``stall_after_s``, and declares it again once they recover. A frozen process (SIGSTOP)
+cannot withdraw anything; its router drops it after ``zenoh.lease_s`` of silence, tokens included.
 """
 
 from __future__ import annotations
@@ -55,6 +60,8 @@ class RateLoop:
         self.overruns = 0
         self._rate_hz = 0.0
         self._last_start: float | None = None
+        self.progress_s = time.monotonic()
+        """When the loop last started or finished an iteration (monotonic seconds)."""
 
     @property
     def measured_rate_hz(self) -> float:
@@ -62,7 +69,12 @@ class RateLoop:
         return self._rate_hz
 
     def start(self) -> None:
+        self.progress_s = time.monotonic()
         self._thread.start()
+
+    def stalled(self, now_s: float, after_s: float) -> bool:
+        """Whether no iteration finished for ``after_s`` (or two periods of a slower loop)."""
+        return now_s - self.progress_s > max(after_s, 2 * self.period_s)
 
     def stop(self, timeout_s: float = 5.0) -> None:
         self._stop.set()
@@ -88,6 +100,7 @@ class RateLoop:
                 deadline = now
                 self.overruns += 1
             self.iterations += 1
+            self.progress_s = now
             self._metrics.loop_iteration(self.name, overrun)
             self._stop.wait(max(0.0, deadline - now))
 
@@ -109,6 +122,7 @@ class Service(Generic[C]):
         self._token: zenoh.LivelinessToken | None = None
         self._started = time.monotonic()
         self._stop = threading.Event()
+        self._workers_progress_s = time.monotonic()
         self.metrics_port = 0
 
     @property
@@ -209,6 +223,40 @@ class Service(Generic[C]):
             detail=self.health_detail(),
         )
 
+    def stalled(self) -> list[str]:
+        """What makes no progress: the names of stalled loops, and ``requests`` for the workers."""
+        after = self.config.stall_after_s
+        now = time.monotonic()
+        stuck = [loop.name for loop in self._loops if loop.stalled(now, after)]
+        if self._transport is not None and self._transport.workers_responsive(min(after, 1.0)):
+            self._workers_progress_s = time.monotonic()
+        if now - self._workers_progress_s > after:
+            stuck.append("requests")
+        return stuck
+
+    def _watchdog(self) -> None:
+        """Withdraw the liveliness token while something is stalled; declare it again on recovery."""
+        if self.state not in ("active", "stalled"):
+            return
+        stuck = self.stalled()
+        if stuck and self._token is not None:
+            self._token.undeclare()
+            self._token = None
+            self.state = "stalled"
+            self.metrics.set_up(False)
+            log.error(
+                "%s/%s: %s made no progress for %.0f s; liveliness withdrawn",
+                self.name,
+                self.config.instance,
+                ", ".join(stuck),
+                self.config.stall_after_s,
+            )
+        elif not stuck and self._token is None:
+            self._token = self.transport.declare_alive(self.name, self.config.instance)
+            self.state = "active"
+            self.metrics.set_up(True)
+            log.warning("%s/%s recovered; liveliness declared again", self.name, self.config.instance)
+
     def request_stop(self) -> None:
         self._stop.set()
 
@@ -227,11 +275,12 @@ class Service(Generic[C]):
             self.activate()
             while not self._stop.wait(1.0):
                 self.metrics.update_gpu_memory()
+                self._watchdog()
                 if stop_after_s is not None and time.monotonic() - self._started > stop_after_s:
                     break
         finally:
             self._stop.set()
             log.info("%s/%s shutting down", self.name, self.config.instance)
-            if self.state == "active":
+            if self.state in ("active", "stalled"):
                 self.deactivate()
             self.cleanup()

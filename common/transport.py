@@ -21,6 +21,7 @@ from typing import Any, Generic, TypeVar
 import zenoh
 
 from sage.common import codec
+from sage.common.bounded_text import truncate
 from sage.common.config import ZenohConfig
 from sage.common.errors import CodecError, ErrorCode, RpcError, SageError
 from sage.common.metrics import ServiceMetrics
@@ -53,6 +54,7 @@ def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
         "listen": ("listen/endpoints", cfg.listen),
         "multicast_scouting": ("scouting/multicast/enabled", cfg.multicast_scouting),
         "shared_memory": ("transport/shared_memory/enabled", cfg.shared_memory),
+        "lease_s": ("transport/link/tx/lease", round(cfg.lease_s * 1000)),
     }
     for name, (key, value) in settings.items():
         if name in fields and not (name in ("connect", "listen") and not value):
@@ -78,6 +80,11 @@ def open_session(cfg: ZenohConfig) -> zenoh.Session:
             ErrorCode.UNAVAILABLE,
             f"cannot open a Zenoh session (mode {cfg.mode}, connect {cfg.connect}, listen {cfg.listen}): {exc}",
         ) from exc
+
+
+def error_reply(error: SageError) -> ErrorReply:
+    """The reply for ``error``; its message is bounded (:class:`SageError` cuts it), so it always builds."""
+    return ErrorReply(code=int(error.code), name=error.code.name, message=truncate(error.message))
 
 
 class LatestSubscriber(Generic[M]):
@@ -288,15 +295,11 @@ class Transport:
                 query.reply(key, codec.encode(reply))
             except SageError as exc:
                 self._reject(key, exc)
-                query.reply_err(
-                    codec.encode(ErrorReply(code=int(exc.code), name=exc.code.name, message=exc.message))
-                )
+                query.reply_err(codec.encode(error_reply(exc)))
             except Exception as exc:
                 log.exception("request handler for %s failed", key)
-                err = ErrorReply(
-                    code=int(ErrorCode.FAILED), name="FAILED", message=f"{type(exc).__name__}: {exc}"
-                )
-                query.reply_err(codec.encode(err))
+                failure = SageError(ErrorCode.FAILED, f"{type(exc).__name__}: {exc}")
+                query.reply_err(codec.encode(error_reply(failure)))
         finally:
             query.drop()
 
@@ -325,10 +328,19 @@ class Transport:
                 raise RpcError(
                     ErrorCode.MALFORMED, f"unreadable error reply from {key}: {exc.message}"
                 ) from exc
-            raise RpcError(ErrorCode(err.code), err.message)
+            known = err.code in {int(c) for c in ErrorCode}
+            raise RpcError(ErrorCode(err.code) if known else ErrorCode.FAILED, err.message)
         raise RpcError(
             ErrorCode.UNAVAILABLE, f"no reply from {key} within {timeout_s:.1f} s: is the service running?"
         )
+
+    def workers_responsive(self, timeout_s: float) -> bool:
+        """Whether the request workers (which answer health queries too) run a no-op within ``timeout_s``."""
+        try:
+            self._pool.submit(lambda: None).result(timeout=timeout_s)
+        except (TimeoutError, RuntimeError):  # RuntimeError: the pool is shut down
+            return False
+        return True
 
     # -- presence --------------------------------------------------------------------------------------
     def declare_alive(self, service: str, instance: str) -> zenoh.LivelinessToken:

@@ -4,7 +4,7 @@
 #   cpu  (default)  the whole stack on the sim backends: torch's CPU wheels and open3d-cpu.
 #   cuda            torch's CUDA wheels from PyPI (they bring the CUDA runtime with them, so the host
 #                   needs only the NVIDIA driver and the NVIDIA Container Toolkit), Open3D's CUDA build
-#                   for the memory's TSDF (device CUDA:0) and NVML for sage_gpu_memory_bytes{kind=device_used}.
+#                   for the memory's TSDF (device CUDA:0) and NVML for sage_gpu_memory_bytes{kind=process}.
 #
 #   docker build -f deploy/Dockerfile -t sage:cpu .
 #   docker build -f deploy/Dockerfile --build-arg VARIANT=cuda -t sage:cuda .
@@ -28,10 +28,13 @@ RUN python -c "import tomllib; \
 print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']))" > requirements.txt
 
 FROM base AS deps-cpu
-# PyTorch's CPU wheel index keeps the image free of the CUDA libraries; any index that serves
-# torch==2.14.1 and torchvision==0.29.1 will do (the PyPI wheels work too, at about 5 GB more).
+# PyTorch's CPU wheel index keeps the image free of the CUDA libraries (the PyPI wheels work too, at
+# about 5 GB more). Only torch and torchvision come from it, at constraints.txt's versions and with
+# --no-deps: that index mirrors few versions of their dependencies, so resolving those there fails.
+# Their dependencies (sympy, networkx, filelock, ...) then come from the normal index with the rest.
 ARG TORCH_INDEX_URL=https://download.pytorch.org/whl/cpu
-RUN pip install --index-url "${TORCH_INDEX_URL}" -c constraints.txt torch torchvision \
+RUN pip install --no-deps --index-url "${TORCH_INDEX_URL}" \
+        $(grep -E '^(torch|torchvision)==' constraints.txt) \
     && pip install -c constraints.txt -r requirements.txt
 
 FROM base AS deps-cuda
@@ -49,6 +52,14 @@ COPY services ./services
 RUN pip wheel --no-deps --wheel-dir /wheels .
 
 FROM deps-${VARIANT} AS app
+# The code version (pyproject.toml's, passed by docker-compose.yml from .env) and revision, for
+# `docker inspect`: which code a container runs.
+ARG SAGE_VERSION=unknown
+ARG SAGE_REVISION=unknown
+LABEL org.opencontainers.image.title="sage" \
+      org.opencontainers.image.description="SAGE: open-vocabulary object search services over Zenoh" \
+      org.opencontainers.image.version="${SAGE_VERSION}" \
+      org.opencontainers.image.revision="${SAGE_REVISION}"
 # Only the installed wheel enters the image, not the source folders: in WORKDIR they would be imported in
 # its place by `python -m` (the sage/ folder lacks common/ and services/).
 # --no-deps: the dependencies are in place (and the cuda variant swapped open3d-cpu for open3d).

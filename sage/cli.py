@@ -12,8 +12,14 @@ import importlib
 import logging
 import signal
 import sys
+import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass
+
+from sage.commands.failures import EPILOG, Failure, describe, one_line
+from sage.commands.options import ArgumentParser
+from sage.common.bounded_text import configure_logging
+from sage.common.exit_codes import ExitCode
 
 DESCRIPTION = """\
 SAGE: zero-shot open-vocabulary object search for mobile robots, as Zenoh services.
@@ -44,6 +50,12 @@ COMMANDS: dict[str, Command] = {
         ("sage.commands.run",),
         "Run one service (its core behind a Zenoh adapter) until SIGINT or SIGTERM.",
     ),
+    "router": Command(
+        "run a Zenoh router in this process until Ctrl-C (the hub `sage up` starts)",
+        ("sage.commands.router",),
+        "A Zenoh session in router mode that routes for every service and client connecting to it; "
+        "for machines without the zenohd binary (containers use the eclipse/zenoh image instead).",
+    ),
     "config": Command("show a service's effective configuration", ("sage.commands.config",)),
     "up": Command(
         "start a router and services as local processes",
@@ -60,7 +72,14 @@ COMMANDS: dict[str, Command] = {
     "search": Command(
         "search for objects, one after another, on a running stack",
         ("sage.commands.search",),
-        "Drive the coordinator's search API with a live progress line.",
+        "Drive the coordinator's search API with a live progress line (on a terminal; a line every "
+        "few seconds otherwise). Ctrl-C cancels the search on the coordinator. --json prints one JSON "
+        "object per query (JSON lines); --follow adds the progress as JSON lines.",
+    ),
+    "cancel": Command(
+        "cancel the running search on the coordinator",
+        ("sage.commands.cancel",),
+        "Cancel the coordinator's running search (or only the task named); the robot stops.",
     ),
     "view": Command(
         "write PNGs of the coordinator's maps, nodes and trajectory",
@@ -83,13 +102,15 @@ COMMANDS: dict[str, Command] = {
 
 def build_parser() -> argparse.ArgumentParser:
     """The whole command line, each command added by its own modules."""
-    parser = argparse.ArgumentParser(
-        prog="sage", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
+    parser = ArgumentParser(prog="sage", description=DESCRIPTION, epilog=EPILOG)
+    parser.add_argument(
+        "-v", "--verbose", action="store_true", help="debug logging, and the traceback of an error"
     )
-    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, command in COMMANDS.items():
-        command_parser = commands.add_parser(name, help=command.help, description=command.description)
+        command_parser = commands.add_parser(
+            name, help=command.help, description=command.description, epilog=EPILOG
+        )
         actions = None
         for module_path in command.modules:
             module = importlib.import_module(module_path)
@@ -116,22 +137,26 @@ def _exit_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+INTERRUPTED = 130
+"""Exit status after Ctrl-C, as a shell reports a process killed by SIGINT (128 + 2)."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.INFO,
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-    )
-    from sage.common.config import ConfigError
-    from sage.common.errors import SageError
-
-    if args.command != "run":  # services install their own handlers (clean lifecycle shutdown)
+    configure_logging(logging.DEBUG if args.verbose else logging.INFO)
+    if args.command not in ("run", "router"):  # services install their own handlers (clean shutdown)
         _exit_on_sigterm()
     try:
         return int(args.func(args))
-    except (ConfigError, SageError, KeyError, ValueError) as exc:
-        print(f"sage: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("sage: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"sage: {exc or 'interrupted'}", file=sys.stderr)
+        return INTERRUPTED
+    except Exception as exc:
+        if args.verbose:
+            traceback.print_exc()
+        failure = describe(exc) or Failure(
+            ExitCode.NOT_FOUND,
+            f"{type(exc).__name__}: {one_line(exc)}" + ("" if args.verbose else " (-v shows the traceback)"),
+        )
+        print(f"sage: error: {failure.message}", file=sys.stderr)
+        return failure.code

@@ -1,7 +1,8 @@
 """Client of the coordinator's search API, with the same verbs as the service: start, status, cancel, result.
 
 ``SearchClient.run`` starts a search and waits for its result while the ``search/status`` stream
-reports progress; ``sage search`` and ``sage demo`` are built on it.
+reports progress; ``sage search`` and ``sage demo`` are built on it. A client that stops waiting
+(Ctrl-C) cancels its search first: the robot must not keep searching for nobody.
 """
 
 from __future__ import annotations
@@ -13,6 +14,15 @@ from collections.abc import Callable
 from sage.common.errors import ErrorCode, RpcError
 from sage.common.schemas import Ack, SearchAccepted, SearchRequest, SearchResult, SearchStatus, TaskRef
 from sage.common.transport import Transport
+
+
+class SearchInterrupted(KeyboardInterrupt):
+    """Ctrl-C while waiting for a search: the search was cancelled on the coordinator (or had ended)."""
+
+    def __init__(self, task_id: str, prompt: str, cancel_reply: str) -> None:
+        super().__init__(f"interrupted: search {task_id} ({prompt!r}): {cancel_reply}")
+        self.task_id = task_id
+        self.cancel_reply = cancel_reply
 
 
 class SearchClient:
@@ -70,10 +80,13 @@ class SearchClient:
         start_timeout_s: float = 60.0,
         poll_s: float = 0.5,
         abort: Callable[[], None] | None = None,
+        on_started: Callable[[str], None] | None = None,
     ) -> SearchResult:
         """Start a search (retrying while the stack warms up) and block until it ends.
 
         ``abort`` is called while waiting; it raises to give up (for example when a service died).
+        ``on_started`` gets the task id once the coordinator accepted the search. Ctrl-C while waiting
+        cancels the search on the coordinator and raises :class:`SearchInterrupted`.
         """
         deadline = time.monotonic() + start_timeout_s
         while True:
@@ -89,6 +102,31 @@ class SearchClient:
                 if abort is not None:
                     abort()
                 time.sleep(1.0)
+        if on_started is not None:
+            on_started(task_id)
+        try:
+            return self._wait(task_id, request, on_status, poll_s, abort)
+        except KeyboardInterrupt as exc:
+            raise SearchInterrupted(task_id, request.prompt, self._cancel_after_interrupt(task_id)) from exc
+
+    def _cancel_after_interrupt(self, task_id: str) -> str:
+        """Cancel the search we stopped waiting for; what the coordinator said, for the user."""
+        try:
+            self.cancel(task_id)
+            return "cancelled on the coordinator"
+        except RpcError as exc:
+            if exc.code == ErrorCode.NOT_FOUND:
+                return "it had already ended on the coordinator"
+            return f"could not cancel it ({exc.message}); run `sage cancel {task_id}`"
+
+    def _wait(
+        self,
+        task_id: str,
+        request: SearchRequest,
+        on_status: Callable[[SearchStatus], None] | None,
+        poll_s: float,
+        abort: Callable[[], None] | None,
+    ) -> SearchResult:
         hard_deadline = time.monotonic() + request.time_limit_s * 4 + 120.0
         while time.monotonic() < hard_deadline:
             if abort is not None:

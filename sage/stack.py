@@ -72,6 +72,6 @@ def build_cores(
         sim=SimCore(scene, config.sim, seed, meshes or None),
         scorer=ScorerCore(config.scorer, SCORER_BACKENDS.build(config.scorer)),
         detector=DetectorCore(config.detector, DETECTOR_BACKENDS.build(config.detector)),
-        memory=MemoryCore(config.memory, MEMORY_BACKENDS.build(config.memory, text), text),
+        memory=MemoryCore(config.memory, MEMORY_BACKENDS.build(config.memory, text)),
         coordinator=CoordinatorCore(config.coordinator),
     )

@@ -33,7 +33,7 @@ from sage.common.schemas.search import (
     SearchStatus,
     TaskRef,
 )
-from sage.common.schemas.memory import MemoryPath, MemoryQuery, MemoryReply, MemoryStats
+from sage.common.schemas.memory import MemoryQuery, MemoryReply, MemorySnapshot, MemoryStats
 from sage.common.schemas.replies import Ack, Empty
 from sage.common.schemas.navigation import NavCancel, NavGoal, NavResult, NavSpin
 from sage.common.schemas.health import ErrorReply, ServiceHealth
@@ -52,9 +52,9 @@ __all__ = [
     "Header",
     "Image",
     "ImageSet",
-    "MemoryPath",
     "MemoryQuery",
     "MemoryReply",
+    "MemorySnapshot",
     "MemoryStats",
     "Message",
     "NavCancel",

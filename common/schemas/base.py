@@ -57,7 +57,7 @@ class Header(Message):
     SCHEMA = "sage.Header"
     robot_id: str = Field(default="robot0", min_length=1, max_length=64)
     frame_id: str = Field(default="map", max_length=64)
-    stamp_s: float = Field(default=0.0, ge=0.0)
+    stamp_s: float = Field(default=0.0, ge=0.0, allow_inf_nan=False)  # bounds: sage.common.stamps
     seq: int = Field(default=0, ge=0)
 
 

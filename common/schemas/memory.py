@@ -35,11 +35,13 @@ class MemoryReply(Message):
 
 
 @register
-class MemoryPath(Message):
-    """Save or load a snapshot; an empty path means the configured snapshot directory."""
+class MemorySnapshot(Message):
+    """Save or load a snapshot by name, in the memory's own snapshot folder (never a path: a request
+    cannot reach a file outside that folder). An empty name means the next numbered snapshot (save)
+    or the newest valid one (load)."""
 
-    SCHEMA = "sage.MemoryPath"
-    path: str = Field(default="", max_length=4096)
+    SCHEMA = "sage.MemorySnapshot"
+    name: str = Field(default="", max_length=72, pattern=r"^([A-Za-z0-9][A-Za-z0-9_.-]*)?$")
 
 
 @register

@@ -24,6 +24,15 @@ scrape_configs:
       - source_labels: [__address__]
         target_label: address
 
+  # The GPU's own figures (profile gpu): dcgm-exporter, one series per GPU. No record (profile cpu)
+  # means no target, not an error.
+  - job_name: dcgm
+    dns_sd_configs:
+      - names: [dcgm-exporter]
+        type: A
+        port: 9400
+        refresh_interval: 30s
+
   # Services outside the compose network, such as a memory on another machine
   # (deploy/remote-memory/): one file per host in targets/, see targets/remote-memory.yml.example.
   - job_name: sage-remote

@@ -24,6 +24,7 @@ x-memory: &memory
     SAGE_MEMORY__ZENOH__SHARED_MEMORY: "false"
     SAGE_MEMORY__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
     SAGE_MEMORY__METRICS_PORT: "9100"
+    SAGE_MEMORY__METRICS_HOST: 0.0.0.0  # the published port reaches the container from outside
     SAGE_MEMORY__SNAPSHOT__DIRECTORY: /var/lib/sage/memory
   volumes:
     - ./secrets/memory-host:/etc/sage/tls:ro

@@ -27,7 +27,8 @@ import os
 import platform
 import statistics
 import time
-from typing import Any
+from pathlib import Path
+from typing import Any, Literal
 
 import numpy as np
 
@@ -58,6 +59,55 @@ class _RandomText:
                 self._vectors[text] = (v / np.linalg.norm(v)).astype(np.float32)
             out.append(self._vectors[text])
         return np.stack(out)
+
+
+def random_fastsam(path: Path, shape: Literal["tiny", "real"]) -> Path:
+    """A randomly initialised FastSAM checkpoint at ``path``: a one-class YOLOv8-seg model, as FastSAM is.
+
+    ``real`` has FastSAM-s's shape (YOLOv8s-seg, about 11.8 million parameters); ``tiny`` is YOLOv8n-seg.
+    Built from ultralytics' model yaml offline and saved as a checkpoint that ``ultralytics.FastSAM``
+    loads, so the backend's own loader runs.
+    """
+    from ultralytics import YOLO
+    from ultralytics.nn.tasks import SegmentationModel
+
+    yaml_name = "yolov8s-seg.yaml" if shape == "real" else "yolov8n-seg.yaml"
+    holder = YOLO(yaml_name)
+    model = SegmentationModel(yaml_name, nc=1, verbose=False)
+    model.task, model.args = "segment", holder.model.args
+    holder.model = model
+    holder.save(path)
+    return path
+
+
+def random_clip(folder: Path, shape: Literal["tiny", "real"]) -> Path:
+    """A randomly initialised ``CLIPModel`` with tokenizer and image processor, saved into ``folder``.
+
+    ``real`` has openai/clip-vit-base-patch32's shape (``CLIPConfig()``: ViT-B/32 at 224 px, 12-layer
+    text tower, 512-d space, about 151 million parameters; a WordPiece vocab of the same size stands in
+    for CLIP's BPE); ``tiny`` is a two-layer model at 32 px for tests.
+    """
+    from transformers import BertTokenizer, CLIPConfig, CLIPImageProcessor, CLIPModel
+
+    from sage.bench.perception import write_bert_vocab
+
+    vocab_size, image_px = (49408, 224) if shape == "real" else (64, 32)
+    tokenizer = BertTokenizer(str(write_bert_vocab(folder, vocab_size)))
+    text = {"vocab_size": vocab_size, "eos_token_id": tokenizer.sep_token_id, "pad_token_id": 0}
+    if shape == "real":
+        config = CLIPConfig(text_config=text)
+    else:
+        small = {"hidden_size": 32, "intermediate_size": 37, "num_hidden_layers": 2, "num_attention_heads": 4}
+        config = CLIPConfig(
+            text_config={**text, **small, "max_position_embeddings": 32},
+            vision_config={**small, "image_size": image_px, "patch_size": 8},
+            projection_dim=16,
+        )
+    CLIPModel(config).eval().save_pretrained(folder)
+    tokenizer.save_pretrained(folder)
+    size = {"shortest_edge": image_px}
+    CLIPImageProcessor(size=size, crop_size={"height": image_px, "width": image_px}).save_pretrained(folder)
+    return folder
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -101,7 +151,7 @@ def _integrate(scene_seed: int, width: int, height: int, voxel_size_m: float, fr
             "keyframe": {"translation_m": 0.0, "rotation_deg": 0.0},
         }
     )
-    core = MemoryCore(config, MEMORY_BACKENDS.build(config, text), text)
+    core = MemoryCore(config, MEMORY_BACKENDS.build(config, text))
     observations = []
     for _ in range(frames + 1):
         sim.reset()
@@ -200,7 +250,7 @@ def _query(blocks: int, queries: int) -> dict[str, Any]:
         {"tsdf": {"voxel_size_m": THESIS_VOXEL_SIZE_M, "block_count": blocks}}
     )
     rss_before = _rss_bytes()
-    core = MemoryCore(config, MEMORY_BACKENDS.build(config, text), text)
+    core = MemoryCore(config, MEMORY_BACKENDS.build(config, text))
     state = synthetic_state(blocks, THESIS_VOXEL_SIZE_M)
     core.import_state(state)
     del state

@@ -15,7 +15,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     show = subparsers.add_parser(
         "show", help="print the effective config (defaults, file, --set, environment)"
     )
-    show.add_argument("service", choices=list(SERVICES))
+    show.add_argument("service", choices=list(SERVICES), help="which service")
+    show.add_argument("--json", action="store_true", help="print the config as one JSON object, not YAML")
     add_service_config_arguments(show)
     add_zenoh_arguments(show)
     show.set_defaults(func=show_config)
@@ -25,5 +26,5 @@ def show_config(args: argparse.Namespace) -> int:
     from sage.common.config import dump_config
 
     _, config = service_config(args)
-    sys.stdout.write(dump_config(config))
+    sys.stdout.write(config.model_dump_json() + "\n" if args.json else dump_config(config))
     return 0

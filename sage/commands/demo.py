@@ -6,25 +6,38 @@ import argparse
 import time
 from pathlib import Path
 
+from .options import DeprecatedAlias
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scene-seed", type=int, default=1, help="seed of the generated home")
+    parser.add_argument(
+        "--scene-seed", type=int, default=1, help="seed of the generated home (its layout and objects)"
+    )
     parser.add_argument("--scene", help="use this scene directory instead of generating one")
     parser.add_argument(
         "--targets", nargs="*", help="categories to search for (default: picked from the scene)"
     )
     parser.add_argument("--queries", type=int, default=3, help="how many targets to pick")
     parser.add_argument(
-        "--time-limit-s", type=float, default=300.0, help="time limit per query (sim seconds)"
+        "--time-limit-s", type=float, default=300.0, help="time limit per query, in sim seconds"
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the start pose and sensor noise")
+    parser.add_argument(
+        "--episode-seed",
+        type=int,
+        default=0,
+        help="seed of the robot's start pose and of the sensor noise (the home is --scene-seed's)",
+    )
+    parser.add_argument(
+        "--seed", dest="episode_seed", action=DeprecatedAlias, replacement="--episode-seed", type=int
+    )
     parser.add_argument(
         "--time-scale",
         type=float,
         default=2.0,
-        help="sim seconds per wall second (default 2: the demo takes about 4 minutes); every service's rate scales with it",
+        help="sim seconds per wall second (2: the demo takes about 4 minutes); every service's rate "
+        "scales with it",
     )
-    parser.add_argument("--out", help="output folder (default runs/demo-TIME)")
+    parser.add_argument("--out", help="output folder (default: runs/demo-TIME)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -38,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
         targets=args.targets or None,
         num_queries=args.queries,
         time_limit_s=args.time_limit_s,
-        seed=args.seed,
+        seed=args.episode_seed,
         time_scale=args.time_scale,
     )
     return 0

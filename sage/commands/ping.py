@@ -4,14 +4,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
+
+from sage.common.exit_codes import ExitCode
 
 from .options import add_zenoh_arguments, client_session, robot_id
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_zenoh_arguments(parser)
-    parser.add_argument("--timeout-s", type=float, default=2.0, help="how long to wait for answers")
-    parser.add_argument("--json", action="store_true", help="machine-readable output")
+    parser.add_argument(
+        "--timeout-s", type=float, default=2.0, help="how long to wait for answers, in seconds"
+    )
+    parser.add_argument("--json", action="store_true", help="print a JSON list, one object per instance")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,4 +40,7 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         print(format_table(entries))
-    return 0 if entries else 1
+    if not entries:
+        print("sage: no service is up on this router; start them (`sage up`)", file=sys.stderr)
+        return ExitCode.UNREACHABLE
+    return ExitCode.OK

@@ -1,4 +1,5 @@
-"""``sage up``: a Zenoh router and the chosen services as local processes; Ctrl-C stops them all."""
+"""``sage up``: a Zenoh router and the chosen services as local processes, a dead one restarted with
+backoff (:mod:`sage.launcher`); Ctrl-C stops them all."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+from sage.common.exit_codes import ExitCode
+
 from .options import LOCAL_ROUTER
 
 DEFAULT_SERVICES = ["sim", "scorer", "detector", "memory", "coordinator"]
@@ -14,13 +17,33 @@ DEFAULT_SERVICES = ["sim", "scorer", "detector", "memory", "coordinator"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "services", nargs="*", default=DEFAULT_SERVICES, help="services to start (default: all)"
+        "services", nargs="*", default=DEFAULT_SERVICES, help="services to start (default: all five)"
     )
-    parser.add_argument("--router", default=LOCAL_ROUTER, help="router endpoint")
-    parser.add_argument("--robot", default=None, help="robot id")
-    parser.add_argument("--config-dir", help="folder with SERVICE.yaml config files")
-    parser.add_argument("--log-dir", help="write each process's log to DIR/SERVICE.log")
-    parser.add_argument("--duration-s", type=float, default=None, help="stop after this many seconds")
+    parser.add_argument("--router", default=LOCAL_ROUTER, help="endpoint the router listens on")
+    parser.add_argument("--robot", default=None, help="robot id in key expressions (default: robot0)")
+    parser.add_argument(
+        "--config-dir", help="folder with SERVICE.yaml config files (default: the built-in defaults)"
+    )
+    parser.add_argument(
+        "--log-dir", help="write each process's log to DIR/SERVICE.log (default: this terminal)"
+    )
+    parser.add_argument(
+        "--duration-s",
+        type=float,
+        default=None,
+        help="stop after this many wall-clock seconds (default: run until Ctrl-C)",
+    )
+    parser.add_argument(
+        "--run-dir",
+        default="runs/up",
+        help="the stack's folder: the memory keeps its snapshots in RUN_DIR/memory and reloads the newest "
+        "on start (default: runs/up)",
+    )
+    parser.add_argument(
+        "--no-snapshots",
+        action="store_true",
+        help="keep no memory snapshots (unless the memory's own config names a folder)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -30,21 +53,23 @@ def run(args: argparse.Namespace) -> int:
     if log_dir:
         log_dir.mkdir(parents=True, exist_ok=True)
     config_dir = Path(args.config_dir) if args.config_dir else None
-    group = start_stack(args.services, args.router, args.robot or "robot0", config_dir, log_dir)
+    snapshot_dir = None if args.no_snapshots else Path(args.run_dir) / "memory"
+    group = start_stack(
+        args.services, args.router, args.robot or "robot0", config_dir, log_dir, snapshot_dir=snapshot_dir
+    )
     print(f"started router ({args.router}) and {', '.join(args.services)}; Ctrl-C stops them all")
+    if snapshot_dir is not None and "memory" in args.services:
+        print(f"memory snapshots in {snapshot_dir}/ (--no-snapshots: none)")
     if log_dir:
         print(f"logs in {log_dir}/")
     try:
         deadline = None if args.duration_s is None else time.monotonic() + args.duration_s
         while deadline is None or time.monotonic() < deadline:
             time.sleep(0.5)
-            failed = group.failed()
-            if failed:
-                for name, code in failed:
-                    print(f"{name} exited with code {code}; stopping the stack", file=sys.stderr)
-                return 1
+            for event in group.supervise(time.monotonic()):  # a dead process is restarted, not fatal
+                print(event, file=sys.stderr)
     except KeyboardInterrupt:
         print("\nstopping ...")
     finally:
         group.stop()
-    return 0
+    return ExitCode.OK

@@ -75,14 +75,17 @@ def add_commands(subparsers: Any) -> None:
     p.add_argument("--scene-seed", type=int, default=1, help="seed of the generated home")
     p.add_argument("--seed", type=int, default=0, help="seed of the start pose and sensor noise")
     p.add_argument(
-        "--targets", nargs="+", default=None, help="categories to search (default: the demo's choice)"
+        "--targets",
+        nargs="+",
+        default=None,
+        help="categories to search; none: the demo's choice of --num-queries targets",
     )
     p.add_argument("--num-queries", type=int, default=3, help="how many targets when --targets is not given")
     p.add_argument("--time-limit-s", type=float, default=300.0, help="sim-time limit of each query")
     p.add_argument(
         "--time-scale", type=float, default=2.0, help="sim seconds per wall second in process mode"
     )
-    p.add_argument("--out", default=None, help="folder for the process run's logs (default runs/parity-TIME)")
+    p.add_argument("--out", default=None, help="folder for the process run's logs; none: runs/parity-TIME")
     p.add_argument("--json", action="store_true", help="print the comparison as JSON")
     p.set_defaults(func=cmd_parity)
 

@@ -2,7 +2,10 @@
 
 Two success definitions are reported. **Standard**: the robot declared the target found, stands within
 ``success_distance_m`` (1.0 m) of an instance of the target category, and that instance is visible in
-the final frame. **Thesis**: an instance of the target category is visible in the final frame. SPL
+the final frame. **Thesis**: an instance of the target category is visible in the final frame. An
+open-vocabulary target ("something to sleep on") names a set of categories
+(:mod:`~sage.evaluation.targets`); any instance of any of them counts, and the judgement records the
+mapping. SPL
 (thesis eq. 41) divides the shortest geodesic path from the query's start to the nearest point from
 which success is possible (within the success distance with a target in view: :mod:`success_region`)
 by the larger of it and the executed path, times success.
@@ -19,7 +22,8 @@ import numpy as np
 from sage.runner import QueryRun
 from sage.services.sim.core import SimCore
 
-from .success_region import success_region
+from .success_region import success_region, target_instances
+from .targets import TargetMapping
 
 FailureMode = Literal[
     "stopped_at_wrong_object", "did_not_see_goal", "ignored_target", "navigation_failure", "timeout"
@@ -48,12 +52,17 @@ class QueryJudgement:
     shortest_path_in_view: bool = True
     """False when no cell near the targets had one in view: the shortest path then ends where only
     the distance criterion holds."""
+    categories: tuple[str, ...] = ()
+    """Every category the target names (``category`` is the first); one for a category name."""
+    target_mapping: str = ""
+    """How the target phrase was mapped to ``categories`` (:meth:`TargetMapping.describe`)."""
 
     def to_json(self) -> dict[str, Any]:
         out = asdict(self)
         for key in ("shortest_path_m", "distance_to_target_m"):
             if not math.isfinite(out[key]):
                 out[key] = None
+        out["categories"] = list(self.categories)
         return out
 
 
@@ -82,9 +91,16 @@ def distance_to_footprint(xy: tuple[float, float], polygon: tuple[tuple[float, f
     return 0.0 if inside else edge
 
 
+def as_mapping(target: str | TargetMapping) -> TargetMapping:
+    """A category name as the trivial mapping onto itself; a mapping as it is."""
+    if isinstance(target, TargetMapping):
+        return target
+    return TargetMapping(target, (target,), "category", "a category name")
+
+
 def judge(
     sim: SimCore,
-    category: str,
+    target: str | TargetMapping,
     prompt: str,
     outcome: str,
     reason: str,
@@ -95,7 +111,8 @@ def judge(
     max_visible_px: dict[int, int] | None = None,
     min_visible_px: int = MIN_VISIBLE_PX,
 ) -> QueryJudgement:
-    """Score a finished query for ``category`` on the scene ``sim`` simulates.
+    """Score a finished query for ``target`` (a category, or the categories a phrase names) on the
+    scene ``sim`` simulates.
 
     The final frame is rendered from ``final_pose`` with the scene's own camera, so the same judge
     serves the synchronous runner and a search run over Zenoh. ``max_visible_px`` (the largest pixel
@@ -103,9 +120,8 @@ def judge(
     it those failures count as "did not see goal".
     """
     gt = sim.ground_truth
-    targets = gt.instances_of(category)
-    if not targets:
-        raise ValueError(f"category {category!r} is not in scene {sim.scene.name!r}")
+    mapping = as_mapping(target)
+    targets = target_instances(sim, mapping.categories)
     ids = [t.id for t in targets]
     final_visible = sim.visible_pixels(ids, final_pose)
     visible_now = {i for i, n in final_visible.items() if n >= min_visible_px}
@@ -114,12 +130,12 @@ def judge(
     declared = outcome == "found"
     success = declared and any(distances[i] <= gt.config.success_distance_m for i in visible_now)
     success_thesis = bool(visible_now)
-    region = success_region(sim, category)
+    region = success_region(sim, mapping.categories)
     shortest = gt.geodesic_distance(start_pose[:2], region.mask)
     seen = any((max_visible_px or {}).get(i, 0) >= min_visible_px for i in ids)
     return QueryJudgement(
         prompt=prompt,
-        category=category,
+        category=mapping.categories[0],
         outcome=outcome,
         reason=reason,
         success=success,
@@ -133,16 +149,18 @@ def judge(
         target_seen=seen,
         failure_mode=None if success else failure_mode(outcome, reason, declared, seen),
         shortest_path_in_view=region.in_view,
+        categories=mapping.categories,
+        target_mapping=mapping.describe(),
     )
 
 
 def judge_run(
-    run: QueryRun, category: str, sim: SimCore, min_visible_px: int = MIN_VISIBLE_PX
+    run: QueryRun, target: str | TargetMapping, sim: SimCore, min_visible_px: int = MIN_VISIBLE_PX
 ) -> QueryJudgement:
     """:func:`judge` for a query of the synchronous runner."""
     return judge(
         sim,
-        category,
+        target,
         run.prompt,
         run.status.outcome,
         run.status.reason,

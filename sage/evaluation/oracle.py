@@ -17,7 +17,7 @@ import numpy as np
 from sage.services.sim.core import SimCore
 from sage.services.sim.ground_truth import InstanceInfo
 
-from .judge import distance_to_footprint
+from .judge import as_mapping, distance_to_footprint
 from .paths import snap_to_navigable
 from .success_region import success_region
 
@@ -47,7 +47,9 @@ def goal_margin_m(sim: SimCore) -> float:
     return sim.config.navigation.xy_goal_tolerance_m + 2.0 * sim.ground_truth.grid.resolution_m
 
 
-def oracle_goal(sim: SimCore, category: str, start_xy: tuple[float, float]) -> Pose2D | None:
+def oracle_goal(
+    sim: SimCore, categories: str | Sequence[str], start_xy: tuple[float, float]
+) -> Pose2D | None:
     """The goal pose: the geodesically nearest cell of the success region, facing the nearest target.
 
     The region is taken ``goal_margin_m`` inside the success distance (the base stops within its
@@ -58,16 +60,16 @@ def oracle_goal(sim: SimCore, category: str, start_xy: tuple[float, float]) -> P
     start = snap_to_navigable(gt, start_xy)
     if start is None:
         return None
-    region = success_region(sim, category, goal_margin_m(sim))
+    region = success_region(sim, categories, goal_margin_m(sim))
     if not region.in_view:  # e.g. a picture hung high: in view only from the outer part of the region
-        region = success_region(sim, category)
+        region = success_region(sim, categories)
     origin = np.zeros(gt.grid.shape, dtype=bool)
     origin[start] = True
     from_start = np.where(region.mask, gt.distance_field(origin), np.inf)
     best = int(np.argmin(from_start))
     if not np.isfinite(from_start.ravel()[best]):
         return None
-    return _facing(gt.grid.cell_center(*divmod(best, gt.grid.cols)), gt.instances_of(category))
+    return _facing(gt.grid.cell_center(*divmod(best, gt.grid.cols)), target_instances(sim, categories))
 
 
 def _facing(xy: tuple[float, float], targets: list[InstanceInfo]) -> Pose2D:
@@ -77,16 +79,17 @@ def _facing(xy: tuple[float, float], targets: list[InstanceInfo]) -> Pose2D:
     return (xy[0], xy[1], math.atan2(cy - xy[1], cx - xy[0]))
 
 
-def run_oracle_query(sim: SimCore, category: str, time_limit_s: float, step_s: float) -> PolicyRun:
-    """Drive to the nearest point from which ``category`` counts as found, then declare it found."""
-    gt = sim.ground_truth
-    targets = gt.instances_of(category)
-    if not targets:
-        raise ValueError(f"category {category!r} is not in scene {sim.scene.name!r}")
+def run_oracle_query(
+    sim: SimCore, target: str | TargetMapping, time_limit_s: float, step_s: float
+) -> PolicyRun:
+    """Drive to the nearest point from which the target (a category, or the categories a phrase
+    names) counts as found, then declare it found."""
+    mapping = as_mapping(target)
+    target_instances(sim, mapping.categories)  # refuses a target the scene does not hold
     start_s, start_path = sim.time_s, sim.path_length_m
     start_pose = sim.base_pose()
     first_pose = len(sim.trajectory) - 1
-    goal = oracle_goal(sim, category, start_pose[:2])
+    goal = oracle_goal(sim, mapping.categories, start_pose[:2])
     if goal is None:
         outcome, reason = "not_found", "no reachable success cell (oracle)"
     else:
@@ -106,7 +109,7 @@ def run_oracle_query(sim: SimCore, category: str, time_limit_s: float, step_s: f
             sim.cancel(action)
             outcome, reason = "timeout", f"time limit of {time_limit_s:.0f} s reached"
     return PolicyRun(
-        prompt=category,
+        prompt=mapping.phrase,
         outcome=outcome,
         reason=reason,
         start_pose=start_pose,

@@ -13,6 +13,7 @@ shortest path ends."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,14 +68,22 @@ def in_view_mask(sim: SimCore, target: InstanceInfo, candidates: np.ndarray) -> 
     return out
 
 
-def success_region(sim: SimCore, category: str, margin_m: float = 0.0) -> SuccessRegion:
-    """Navigable cells within the success distance (less ``margin_m``) of a ``category`` instance
-    with *that* instance in view (as the judge asks of the final pose); the distance criterion alone
-    where no such cell exists."""
+def target_instances(sim: SimCore, categories: str | Sequence[str]) -> list[InstanceInfo]:
+    """Every instance of the category (or of any of the categories, an open-vocabulary target's)."""
+    wanted = (categories,) if isinstance(categories, str) else tuple(categories)
+    found = [i for c in dict.fromkeys(wanted) for i in sim.ground_truth.instances_of(c)]
+    if not found:
+        names = " or ".join(repr(c) for c in wanted)
+        raise ValueError(f"category {names} is not in scene {sim.scene.name!r}")
+    return found
+
+
+def success_region(sim: SimCore, categories: str | Sequence[str], margin_m: float = 0.0) -> SuccessRegion:
+    """Navigable cells within the success distance (less ``margin_m``) of an instance of the
+    categories with *that* instance in view (as the judge asks of the final pose); the distance
+    criterion alone where no such cell exists."""
     gt = sim.ground_truth
-    targets = gt.instances_of(category)
-    if not targets:
-        raise ValueError(f"category {category!r} is not in scene {sim.scene.name!r}")
+    targets = target_instances(sim, categories)
     distance = gt.config.success_distance_m - margin_m
     near = np.zeros(gt.grid.shape, dtype=bool)
     seen = np.zeros(gt.grid.shape, dtype=bool)

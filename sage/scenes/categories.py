@@ -301,6 +301,27 @@ CATEGORIES: dict[str, Category] = {
             ("silver", "grey", "black", "white"),
             _cylinder,
         ),
+        # What furnished homes hold besides the generator's furniture: for imported scenes, their
+        # labels and open-vocabulary targets. ROOM_PRIORS does not place them, so generated homes
+        # (and the evaluation's episodes) stay as they were.
+        _category("rug", (1.2, 2.4), (0.8, 1.7), (0.005, 0.015), ("red", "beige", "grey", "blue", "brown")),
+        _category("curtain", (1.0, 2.0), (0.05, 0.1), (2.0, 2.4), ("white", "beige", "grey", "blue", "red")),
+        _category(
+            "ceiling light", (0.3, 0.6), (0.3, 0.6), (0.1, 0.4), ("white", "yellow"), _cylinder, (1.9, 2.2)
+        ),
+        _category("shoe rack", (0.6, 1.0), (0.28, 0.35), (0.4, 1.0), ("black", "brown", "white")),
+        _category("rack", (0.4, 1.0), (0.3, 0.45), (0.5, 1.5), ("silver", "black", "light brown")),
+        _category("tableware", (0.2, 0.4), (0.2, 0.4), (0.03, 0.1), ("white", "grey")),
+        _category("vase", (0.12, 0.25), (0.12, 0.25), (0.2, 0.5), ("white", "blue", "green"), _cylinder),
+        _category("clock", (0.25, 0.4), (0.04, 0.06), (0.25, 0.4), ("white", "black"), mount=(1.6, 1.9)),
+        _category("cushion", (0.4, 0.5), (0.4, 0.5), (0.12, 0.18), ("red", "blue", "beige", "grey", "green")),
+        _category("book", (0.15, 0.25), (0.03, 0.06), (0.2, 0.3), ("red", "blue", "green", "black")),
+        _category("kettle", (0.15, 0.2), (0.15, 0.2), (0.2, 0.25), ("silver", "white", "black"), _cylinder),
+        _category("toaster", (0.25, 0.3), (0.15, 0.2), (0.18, 0.2), ("silver", "white", "black")),
+        _category("coffee maker", (0.2, 0.3), (0.25, 0.35), (0.3, 0.4), ("black", "silver")),
+        _category("fan", (0.35, 0.45), (0.35, 0.45), (1.0, 1.3), ("white", "black"), _cylinder),
+        _category("radiator", (0.6, 1.2), (0.08, 0.12), (0.5, 0.7), ("white",)),
+        _category("air conditioner", (0.8, 1.0), (0.2, 0.3), (0.28, 0.32), ("white",), mount=(2.0, 2.2)),
     )
 }
 

@@ -51,6 +51,7 @@ from sage.common.schemas import (
     TaskRef,
 )
 from sage.common.service import Service
+from sage.common.stamps import StampClock, check_not_ahead
 from sage.services.coordinator.commands import (
     CancelCommand,
     CaptureCommand,
@@ -96,6 +97,7 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
         self._lock = threading.RLock()
         self._pool = ThreadPoolExecutor(max_workers=4, thread_name_prefix="coordinator-io")
         self._now_s = 0.0
+        self._clock = StampClock(self.config.stamps)
         self._pose: Pose2D | None = None
         self._tasks: dict[str, _Task] = {}
         self._current: _Task | None = None
@@ -153,9 +155,9 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
 
     def _on_pose(self, msg: PoseStamped) -> None:
         x, y, _ = msg.pose.position
-        with self._lock:
+        with self._lock:  # a stamp too far ahead is refused with the pose (counted by the transport)
+            self._now_s = self._clock.advance(msg.header.stamp_s, time.monotonic(), "pose stamp")
             self._pose = (x, y, msg.pose.yaw)
-            self._now_s = max(self._now_s, msg.header.stamp_s)
             self.core.on_pose(x, y, msg.pose.yaw, msg.header.stamp_s)
 
     def _on_similarity(self, msg: Similarity) -> None:
@@ -166,6 +168,10 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
     def _on_detections(self, msg: NodeArray) -> None:
         observations = detections_from_wire(msg)
         with self._lock:
+            if self._pose is not None:  # the clock runs once poses come
+                check_not_ahead(
+                    msg.header.stamp_s, self._now_s, self.config.stamps.max_skew_s, "detection stamp"
+                )
             self.core.on_detections(observations, msg.header.stamp_s)
 
     # -- the loop --------------------------------------------------------------------------------------

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from sage.common.model_files import MissingModelError, ultralytics_download_hint
 from sage.common.sim_truth import SimTruth
 from sage.common.torch_device import resolve_device
 
@@ -54,7 +55,10 @@ def load_prompt_embeddings(path: Path, model_id: str, embed_dim: int) -> dict[st
     (a YOLO-E model's prompt head is part of the embedding), or when the embeddings are not finite.
     """
     if not path.is_file():
-        raise FileNotFoundError(f"yoloe.text_embeddings_path {path} does not exist")
+        raise MissingModelError(
+            f"detector backend yoloe: yoloe.text_embeddings_path {path} does not exist; write it with "
+            "`sage models yoloe-prompts`"
+        )
     with np.load(path, allow_pickle=False) as data:
         if set(data.files) != EMBEDDING_FILE_KEYS:
             raise ValueError(
@@ -74,11 +78,14 @@ def load_prompt_embeddings(path: Path, model_id: str, embed_dim: int) -> dict[st
     return {prompt_key(str(n)): embeddings[0, i].astype(np.float32) for i, n in enumerate(names)}
 
 
+YOLOE_WEIGHTS = "yoloe-11s-seg.pt"
+"""The checkpoint ``sage models`` suggests (any YOLO-E segmentation checkpoint works)."""
+
+
 def _missing_weights_message(what: str) -> str:
     return (
-        f"YOLO-E weights {what}. Download a segmentation checkpoint (for example yoloe-11s-seg.pt from the "
-        "ultralytics assets release) on a machine with internet, copy it here and set "
-        "detector.yoloe.weights_path to it; without weights, use detector backend sim."
+        f"detector backend yoloe: YOLO-E weights {what}; {ultralytics_download_hint(YOLOE_WEIGHTS)} and set "
+        "detector.yoloe.weights_path to it; without weights, use detector backend sim"
     )
 
 
@@ -113,14 +120,14 @@ class YoloeDetectorBackend:
     ) -> YoloeDetectorBackend:
         """Load the checkpoint (or build random weights from a yaml) and the prompt embeddings.
 
-        Raises FileNotFoundError saying how to provide the weights when they are not there, and
+        Raises MissingModelError (one line) saying how to provide the weights when they are not there, and
         RuntimeError when a text model is configured but ultralytics' CLIP package is missing.
         """
         from ultralytics import YOLOE
 
         if config.weights_path is not None:
             if not config.weights_path.is_file():
-                raise FileNotFoundError(_missing_weights_message(f"not found at {config.weights_path}"))
+                raise MissingModelError(_missing_weights_message(f"not found at {config.weights_path}"))
             source: str | Path = config.weights_path
         elif config.random_weights_yaml is not None:
             log.warning(
@@ -129,10 +136,12 @@ class YoloeDetectorBackend:
             )
             source = config.random_weights_yaml
         else:
-            raise FileNotFoundError(_missing_weights_message("are not configured"))
+            raise MissingModelError(_missing_weights_message("are not configured"))
         if config.text_model_path is not None:
             if not config.text_model_path.is_file():
-                raise FileNotFoundError(f"yoloe.text_model_path {config.text_model_path} does not exist")
+                raise MissingModelError(
+                    f"detector backend yoloe: yoloe.text_model_path {config.text_model_path} does not exist"
+                )
             if importlib.util.find_spec("clip") is None:
                 raise RuntimeError(
                     "yoloe.text_model_path needs ultralytics' CLIP tokenizer package, which is not installed "

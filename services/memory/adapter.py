@@ -4,7 +4,9 @@ The memory needs nothing but a Zenoh endpoint, so it can run on another machine 
 docs/operations.md). It takes the newest frame at ``integrate_rate_hz`` (the core's keyframe gate
 decides what is integrated), answers ``memory/query`` with memory graph nodes, and administers itself
 through ``memory/{save,load,clear,stats}``. Automatic snapshots go to ``snapshot.directory``, and the
-newest valid one is restored at start.
+newest valid one is restored at start. Save and load address snapshots by name inside that folder
+(:mod:`.snapshot_folder`) and do their file I/O outside the memory's lock, so queries, stats and health
+keep answering while a snapshot is written or read.
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from pathlib import Path
 from typing import ClassVar, Literal
 
 from pydantic import Field
@@ -24,9 +25,9 @@ from sage.common.schemas import (
     Ack,
     CompressedRGBDFrame,
     Empty,
-    MemoryPath,
     MemoryQuery,
     MemoryReply,
+    MemorySnapshot,
     MemoryStats,
     RGBDFrame,
 )
@@ -37,6 +38,8 @@ from sage.services.memory.config import MemoryConfig
 from sage.services.memory.core import MemoryCore
 from sage.services.memory.embedding import MEMORY_BACKENDS
 from sage.services.memory.results import reply_message
+from sage.services.memory.snapshot import SnapshotInfo
+from sage.services.memory.snapshot_folder import SnapshotFolder, snapshot_name
 
 log = logging.getLogger(__name__)
 
@@ -56,12 +59,15 @@ class MemoryService(Service[MemoryServiceConfig]):
 
     def on_configure(self) -> None:
         text = shared_text_encoder()
-        self.core = MemoryCore(self.config, MEMORY_BACKENDS.build(self.config, text), text)
+        self.core = MemoryCore(self.config, MEMORY_BACKENDS.build(self.config, text))
         self._lock = threading.Lock()
         snap = self.config.snapshot
-        if snap.directory is not None and snap.restore_on_start:
+        self._folder = (
+            None if snap.directory is None else SnapshotFolder(snap.directory, snap.keep, snap.max_file_bytes)
+        )
+        if self._folder is not None and snap.restore_on_start:
             with self._lock:
-                self.core.restore_latest(snap.directory)
+                self.core.restore_latest(self._folder.directory, self._folder.newest())
         ports = self.ports
         self._frames: LatestSubscriber[RGBDFrame]
         if self.config.input == "compressed":
@@ -123,10 +129,25 @@ class MemoryService(Service[MemoryServiceConfig]):
             return
         if result.accepted:
             self._export_stats()
-        directory = self.config.snapshot.directory
-        if directory is not None:
-            with self._lock, self.metrics.stage("snapshot"):
-                self.core.maybe_snapshot(time.monotonic(), directory)
+        if self._folder is not None:
+            self._auto_snapshot(self._folder)
+
+    def _auto_snapshot(self, folder: SnapshotFolder) -> None:
+        """Write the next numbered snapshot when one is due; the state is copied under the lock, written
+        outside it. A save or load request running at the same time defers it to the next iteration."""
+        now = time.monotonic()
+        with self._lock:
+            if not self.core.snapshot_due(now):
+                return
+            generation, state = self.core.generation, self.core.export_state()
+        try:
+            with folder.operation("snapshot"), self.metrics.stage("snapshot"):
+                info = folder.save(state, "")
+        except SageError as exc:
+            log.warning("automatic snapshot not written: %s", exc)
+            return
+        with self._lock:
+            self.core.snapshot_written(info, generation, now)
 
     def _export_stats(self) -> None:
         stats = self._stats()
@@ -153,33 +174,51 @@ class MemoryService(Service[MemoryServiceConfig]):
             raise SageError(ErrorCode.BAD_REQUEST, str(exc)) from exc
         return reply_message(result, request.with_points, time.perf_counter() - start)
 
-    def _snapshot_dir(self) -> Path:
-        directory = self.config.snapshot.directory
-        if directory is None:
-            raise SageError(ErrorCode.BAD_REQUEST, "no path given and snapshot.directory is not configured")
-        return Path(directory)
+    def _snapshot_folder(self) -> SnapshotFolder:
+        if self._folder is None:
+            raise SageError(
+                ErrorCode.NOT_READY, "this memory keeps no snapshots: snapshot.directory is not configured"
+            )
+        return self._folder
 
-    def _save(self, request: MemoryPath) -> Ack:
-        """Save to ``path``, or as the next numbered snapshot of the snapshot folder."""
-        with self._lock, self.metrics.stage("save"):
-            info = self.core.save(request.path) if request.path else self.core.save_next(self._snapshot_dir())
-        return Ack(message=f"saved {info.path}")
+    def _save(self, request: MemorySnapshot) -> Ack:
+        """Save as snapshot ``name``, or as the next numbered snapshot, in the snapshot folder."""
+        folder = self._snapshot_folder()
+        with folder.operation("save"), self.metrics.stage("save"):
+            with self._lock:
+                generation, state = self.core.generation, self.core.export_state()
+            info = folder.save(state, request.name)
+        if not request.name:
+            with self._lock:
+                self.core.snapshot_written(info, generation)
+        return Ack(message=f"saved snapshot {snapshot_name(info.path)}")
 
-    def _load(self, request: MemoryPath) -> Ack:
-        """Load ``path``, or the newest valid snapshot of the snapshot folder; the memory is unchanged on error."""
-        try:
-            with self._lock, self.metrics.stage("load"):
-                info = (
-                    self.core.load(request.path)
-                    if request.path
-                    else self.core.restore_latest(self._snapshot_dir())
-                )
-        except (OSError, ValueError) as exc:
-            raise SageError(ErrorCode.FAILED, f"cannot load {request.path or 'a snapshot'}: {exc}") from exc
-        if info is None:
-            raise SageError(ErrorCode.NOT_FOUND, f"no valid snapshot in {self._snapshot_dir()}")
+    def _load(self, request: MemorySnapshot) -> Ack:
+        """Load snapshot ``name``, or the newest valid numbered one; the memory is unchanged on error."""
+        folder = self._snapshot_folder()
+        with folder.operation("load"), self.metrics.stage("load"):
+            if request.name:
+                state, info = folder.read(request.name)
+                try:
+                    with self._lock:
+                        self.core.adopt(state, info)
+                except ValueError as exc:
+                    raise SageError(
+                        ErrorCode.FAILED, f"snapshot {request.name!r} does not fit: {exc}"
+                    ) from exc
+            else:
+                info = self._restore_newest(folder)
         self._export_stats()
-        return Ack(message=f"loaded {info.path}")
+        return Ack(message=f"loaded snapshot {snapshot_name(info.path)}")
+
+    def _restore_newest(self, folder: SnapshotFolder) -> SnapshotInfo:
+        """Adopt the newest numbered snapshot that verifies and fits, each read outside the lock."""
+        for candidate in folder.newest():
+            with self._lock:
+                restored = self.core.restore_latest(folder.directory, [candidate])
+            if restored is not None:
+                return restored
+        raise SageError(ErrorCode.NOT_FOUND, "no valid numbered snapshot in the snapshot folder")
 
     def _clear(self, _: Empty) -> Ack:
         with self._lock:

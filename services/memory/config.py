@@ -179,6 +179,9 @@ class SnapshotConfig(StrictModel):
     )
     keep: int = Field(default=3, ge=1, le=1000, description="snapshots kept; older ones are deleted")
     restore_on_start: bool = Field(default=True, description="load the newest valid snapshot at start")
+    max_file_bytes: int = Field(
+        default=4 << 30, gt=0, description="larger snapshot files are refused unread (memory/load, restore)"
+    )
 
 
 class SimEmbeddingConfig(StrictModel):
@@ -205,6 +208,34 @@ class SimEmbeddingConfig(StrictModel):
     min_segment_px: int = Field(default=50, ge=1, description="smaller instance segments are not reported")
 
 
+class FastsamClipConfig(StrictModel):
+    """The ``fastsam_clip`` embedding backend: FastSAM segments, one CLIP embedding per masked crop.
+
+    Weights come from local paths or the Hugging Face cache and are never downloaded (``sage models
+    check`` says what is missing and how to get it). ``segmenter_path`` is a FastSAM checkpoint
+    (FastSAM-s.pt or FastSAM-x.pt, class-agnostic YOLOv8-seg models); the CLIP model is a
+    ``CLIPModel`` or ``SiglipModel`` folder written by ``save_pretrained`` (``clip_model_path``) or the
+    cache entry of ``clip_hf_model_id``.
+    """
+
+    segmenter_path: Path | None = Field(default=None, description="FastSAM checkpoint (.pt)")
+    clip_model_path: Path | None = Field(
+        default=None,
+        description="CLIPModel/SiglipModel folder (save_pretrained, with its processor); "
+        "empty means the Hugging Face cache entry of clip_hf_model_id",
+    )
+    clip_hf_model_id: str = Field(
+        default="openai/clip-vit-base-patch32", description="the CLIP-family model looked up in the HF cache"
+    )
+    torch_device: Literal["cpu", "cuda"] = Field(default="cpu", description="where the two models run")
+    imgsz_px: int = Field(default=640, ge=32, le=2048, description="FastSAM input size (long side)")
+    conf_threshold: float = Field(default=0.4, ge=0.0, le=1.0, description="FastSAM mask confidence")
+    iou_threshold: float = Field(default=0.9, ge=0.0, le=1.0, description="FastSAM NMS IoU")
+    max_segments: int = Field(default=64, ge=1, le=512, description="most segments kept per keyframe")
+    min_segment_px: int = Field(default=50, ge=1, description="smaller visible segments are dropped")
+    crop_batch: int = Field(default=16, ge=1, le=256, description="masked crops per CLIP image batch")
+
+
 class MemoryConfig(ServiceSettings):
     """The memory service: device, embedding backend and the parameters of each stage."""
 
@@ -221,6 +252,7 @@ class MemoryConfig(ServiceSettings):
     retrieval: RetrievalConfig = Field(default_factory=RetrievalConfig)
     snapshot: SnapshotConfig = Field(default_factory=SnapshotConfig)
     sim: SimEmbeddingConfig = Field(default_factory=SimEmbeddingConfig)
+    fastsam_clip: FastsamClipConfig = Field(default_factory=FastsamClipConfig)
 
     @field_validator("device")
     @classmethod

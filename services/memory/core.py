@@ -27,8 +27,10 @@ nodes (:mod:`.clustering`, thesis eq. 16 to 20). A labelled voxel is the voxel n
 an observed surface point, so its centre lies within half a voxel diagonal of the surface; labels are
 not re-checked against the TSDF (as in OpenFusion, the world is taken to be static).
 
-The core does no I/O except in :meth:`save`, :meth:`load`, :meth:`maybe_snapshot` and
-:meth:`restore_latest`, which read and write snapshot files (:mod:`.snapshot`), and reads no clock:
+The core does no I/O except in :meth:`save`, :meth:`load`, :meth:`maybe_snapshot`, :meth:`save_next`
+and :meth:`restore_latest`, which read and write snapshot files (:mod:`.snapshot`); the adapter does
+its snapshot I/O itself, outside its lock, through :meth:`export_state`, :meth:`adopt`,
+:meth:`snapshot_due` and :meth:`snapshot_written`. The core reads no clock:
 times are arguments. It is not thread-safe; the adapter serialises calls.
 """
 
@@ -36,6 +38,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +51,7 @@ from sage.common.sim_truth import SimTruth
 from sage.services.memory.association import associate
 from sage.services.memory.clustering import extract_clusters, semantic_groups
 from sage.services.memory.config import MemoryConfig
-from sage.services.memory.embedding import MemoryEmbeddingBackend, SegmentSet, TextEmbedder
+from sage.services.memory.embedding import MemoryEmbeddingBackend, SegmentSet
 from sage.services.memory.keyframes import KeyframeGate
 from sage.services.memory.regions import RegionDictionary
 from sage.services.memory.results import IntegrateResult, MemoryNode, MemoryStats, QueryResult
@@ -71,12 +74,10 @@ _COUNTERS = ("frames_received", "keyframes_integrated", "frames_skipped", "block
 class MemoryCore:
     """TSDF volume, per-voxel region labels and the region dictionary, with queries and snapshots."""
 
-    def __init__(
-        self, config: MemoryConfig, embedder: MemoryEmbeddingBackend, text_encoder: TextEmbedder
-    ) -> None:
+    def __init__(self, config: MemoryConfig, embedder: MemoryEmbeddingBackend) -> None:
+        """A memory on ``embedder``; prompts are embedded by ``embedder.text_encoder`` (its space)."""
         self._config = config
         self._embedder = embedder
-        self._text = text_encoder
         self._volume = TsdfVolume(config.tsdf, config.device)
         self._slots = SemanticSlots(
             self._volume.capacity, self._volume.voxels_per_block, config.semantics.slots_per_block
@@ -90,6 +91,7 @@ class MemoryCore:
         self._keyframes_at_snapshot = 0
         self._changed_since_snapshot = False
         self._snapshot_now = False
+        self._generation = 0
 
     @property
     def config(self) -> MemoryConfig:
@@ -123,6 +125,7 @@ class MemoryCore:
             cfg = self._config.tsdf
             reason = f"no depth return between {cfg.depth_min_m} and {cfg.depth_max_m} m"
             return IntegrateResult(False, reason, blocks_used=self._volume.blocks_used)
+        truth = truth if self._embedder.reads_truth else None  # a real backend never sees the truth
         segments = self._embedder.segment(rgb, depth_m, K, truth)  # before any change: it may refuse
         self._check_segments(segments, depth_m.shape)
         volume = self._volume.integrate(depth_m, K, rigid_inverse(T_map_cam))
@@ -131,6 +134,7 @@ class MemoryCore:
         self._keyframes.add(T_map_cam)
         self._counters["keyframes_integrated"] += 1
         self._changed_since_snapshot = True
+        self._generation += 1
         reason = "integrated"
         if volume.blocks_dropped:
             reason += f"; block budget exhausted: {volume.blocks_dropped} new blocks not allocated"
@@ -196,13 +200,13 @@ class MemoryCore:
     # ------------------------------------------------------------------ queries
 
     def query(self, prompt: str, top_k: int | None = None, with_points: bool = False) -> QueryResult:
-        """Memory graph nodes for a text prompt (embedded by the text encoder), best first."""
+        """Memory graph nodes for a text prompt (embedded by the backend's text encoder), best first."""
         if not isinstance(prompt, str) or not prompt.strip():
             raise ValueError("the prompt must be a non-empty string")
         text = prompt.strip()
         if len(text) > MAX_PROMPT_CHARS:
             raise ValueError(f"the prompt is {len(text)} characters long; the limit is {MAX_PROMPT_CHARS}")
-        embedding = np.asarray(self._text.encode([text]), dtype=np.float32)[0]
+        embedding = np.asarray(self._embedder.text_encoder.encode([text]), dtype=np.float32)[0]
         return self.query_embedding(embedding, top_k, with_points, prompt=text)
 
     def query_embedding(
@@ -282,6 +286,7 @@ class MemoryCore:
         self._counters = dict.fromkeys(_COUNTERS, 0)
         self._keyframes_at_snapshot = 0
         self._snapshot_now = True
+        self._generation += 1
 
     def stats(self) -> MemoryStats:
         used = self._volume.blocks_used
@@ -295,7 +300,7 @@ class MemoryCore:
             budget_exhausted=self._counters["blocks_dropped"] > 0 or used >= self._volume.budget,
             regions=self._regions.count,
             bytes_held=self._volume.bytes_held
-            + self._slots.bytes_held
+            + self._slots.bytes_held(used)
             + self._regions.bytes_held
             + self._keyframes.poses.nbytes,
             bytes_per_block=self._volume.bytes_per_block + self._slots.bytes_per_block,
@@ -358,6 +363,7 @@ class MemoryCore:
         self._keyframes_at_snapshot = self._counters["keyframes_integrated"]
         self._changed_since_snapshot = False
         self._snapshot_now = True
+        self._generation += 1
 
     def save(self, path: str | Path) -> SnapshotInfo:
         """Write a snapshot to ``path`` atomically."""
@@ -369,19 +375,26 @@ class MemoryCore:
         """Replace the memory by the snapshot at ``path`` (a :class:`SnapshotError`, a ValueError, if
         it is corrupt or does not fit this configuration; the memory is then unchanged)."""
         state, info = read_snapshot(path)
-        self.import_state(state)
-        self._last_snapshot = str(info.path)
+        self.adopt(state, info)
         return info
 
-    def restore_latest(self, directory: str | Path) -> SnapshotInfo | None:
-        """Load the newest snapshot in ``directory`` that verifies and fits; None if there is none."""
-        for state, info in newest_snapshots(directory):
+    def adopt(self, state: MemoryState, info: SnapshotInfo) -> None:
+        """Replace the memory by a snapshot read elsewhere (by the adapter, outside its lock); a
+        ValueError, leaving the memory as it was, when it does not fit this configuration."""
+        self.import_state(state)
+        self._last_snapshot = str(info.path)
+
+    def restore_latest(
+        self, directory: str | Path, snapshots: Iterable[tuple[MemoryState, SnapshotInfo]] | None = None
+    ) -> SnapshotInfo | None:
+        """Load the newest snapshot in ``directory`` (or of ``snapshots``, newest first) that verifies and
+        fits; None if there is none."""
+        for state, info in newest_snapshots(directory) if snapshots is None else snapshots:
             try:
-                self.import_state(state)
+                self.adopt(state, info)
             except ValueError as exc:
                 log.warning("skipping snapshot %s: %s", info.path, exc)
                 continue
-            self._last_snapshot = str(info.path)
             self._snapshot_clock_s = None
             self._snapshot_now = False
             log.info("restored memory from %s (%d blocks, %d regions)", info.path, info.blocks, info.regions)
@@ -395,33 +408,50 @@ class MemoryCore:
         keyframes arrived or ``snapshot.every_s`` passed; a clear or a load is due at once. The clock
         starts at the first call.
         """
+        if not self.snapshot_due(now_s):
+            return None
+        info = self.save_next(directory)
+        self._snapshot_clock_s = now_s
+        return info.path
+
+    def snapshot_due(self, now_s: float) -> bool:
+        """Whether an automatic snapshot is due at ``now_s`` (the rule of :meth:`maybe_snapshot`)."""
         if not math.isfinite(now_s):
             raise ValueError(f"now_s must be finite, got {now_s}")
         cfg = self._config.snapshot
         if self._snapshot_clock_s is None:
             self._snapshot_clock_s = now_s
         new_keyframes = self._counters["keyframes_integrated"] - self._keyframes_at_snapshot
-        due = self._snapshot_now or (
+        return self._snapshot_now or (
             self._changed_since_snapshot
             and (
                 (cfg.every_keyframes > 0 and new_keyframes >= cfg.every_keyframes)
                 or (cfg.every_s > 0 and now_s - self._snapshot_clock_s >= cfg.every_s)
             )
         )
-        if not due:
-            return None
-        info = self.save_next(directory)
-        self._snapshot_clock_s = now_s
-        return info.path
+
+    @property
+    def generation(self) -> int:
+        """Counts changes (keyframes, clears, loads): a snapshot records the generation it exported."""
+        return self._generation
 
     def save_next(self, directory: str | Path) -> SnapshotInfo:
         """Write the next numbered snapshot into ``directory`` (keeping the newest ``snapshot.keep``)."""
+        generation = self._generation
         info = write_next_snapshot(directory, self.export_state(), self._config.snapshot.keep)
-        self._last_snapshot = str(info.path)
-        self._keyframes_at_snapshot = self._counters["keyframes_integrated"]
-        self._changed_since_snapshot = False
-        self._snapshot_now = False
+        self.snapshot_written(info, generation)
         return info
+
+    def snapshot_written(self, info: SnapshotInfo, generation: int, now_s: float | None = None) -> None:
+        """Record a numbered snapshot of generation ``generation`` written (perhaps by the adapter outside
+        its lock); a change made meanwhile stays due. ``now_s`` restarts the snapshot clock."""
+        self._last_snapshot = str(info.path)
+        if now_s is not None:
+            self._snapshot_clock_s = now_s
+        if generation == self._generation:
+            self._keyframes_at_snapshot = self._counters["keyframes_integrated"]
+            self._changed_since_snapshot = False
+            self._snapshot_now = False
 
     # ------------------------------------------------------------------ validation
 

@@ -5,11 +5,13 @@ same space as the text encoder that embeds prompts. This module fixes that contr
 (:class:`SegmentSet`, :class:`MemoryEmbeddingBackend`) and keeps a registry of backends by name, chosen
 by ``MemoryConfig.backend``.
 
-A real dense image-embedding backend (SEEM, or SAM masks with CLIP crop embeddings) implements
-``segment`` from the RGB image alone (``truth`` is None on a robot) and comes with a text embedder of
-its own space, passed to :class:`~sage.services.memory.core.MemoryCore` as ``text_encoder``; it is
-registered in :data:`MEMORY_BACKENDS` under a new name. The only backend shipped is ``sim``
-(:mod:`sage.services.memory.sim_embedding`), which reads the simulator's instance ids.
+A backend also names the text embedder of its space (``text_encoder``): the memory embeds query prompts
+with it, so the relevance of a region to a prompt is a cosine in the backend's own space. Two backends
+are shipped: ``sim`` (:mod:`sage.services.memory.sim_embedding`), a sensor model over the simulator's
+instance ids embedded by the shared sentence encoder, and ``fastsam_clip``
+(:mod:`sage.services.memory.backend_fastsam_clip`), FastSAM masks with CLIP crop embeddings and CLIP's
+text tower, from the RGB image alone. A backend whose ``reads_truth`` is False never receives the
+simulator's truth.
 """
 
 from __future__ import annotations
@@ -80,10 +82,13 @@ class MemoryEmbeddingBackend(Protocol):
 
     ``rgb`` is uint8 HxWx3, ``depth_m`` float32 HxW metres (0: no return), ``K`` the 3x3 intrinsics;
     ``truth`` is the simulator's ground truth and None on a robot. The result's ``segment_ids`` has the
-    image's shape and its embeddings live in the space of the text embedder used for prompts.
+    image's shape and its embeddings live in the space of ``text_encoder``, which embeds prompts.
+    ``reads_truth`` says whether ``segment`` may be given the truth; the core passes None otherwise.
     """
 
     embedding_dim: int
+    text_encoder: TextEmbedder
+    reads_truth: bool
 
     def segment(
         self, rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray, truth: SimTruth | None
@@ -93,7 +98,8 @@ class MemoryEmbeddingBackend(Protocol):
 MEMORY_BACKENDS: BackendRegistry[MemoryConfig, [TextEmbedder], MemoryEmbeddingBackend] = BackendRegistry(
     "memory embedding"
 )
-"""Embedding backend factories by config name: ``MEMORY_BACKENDS.build(config, text_encoder)``."""
+"""Embedding backend factories by config name: ``MEMORY_BACKENDS.build(config, sentence_encoder)`` (the
+shared sentence encoder, for backends that embed in its space)."""
 
 
 @MEMORY_BACKENDS.register("sim")
@@ -101,3 +107,10 @@ def _make_sim(config: MemoryConfig, text_encoder: TextEmbedder) -> MemoryEmbeddi
     from .sim_embedding import SimMemoryEmbedding
 
     return SimMemoryEmbedding(config.sim, text_encoder)
+
+
+@MEMORY_BACKENDS.register("fastsam_clip")
+def _make_fastsam_clip(config: MemoryConfig, text_encoder: TextEmbedder) -> MemoryEmbeddingBackend:
+    from .backend_fastsam_clip import FastsamClipBackend
+
+    return FastsamClipBackend.from_config(config.fastsam_clip)

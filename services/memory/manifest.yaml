@@ -22,14 +22,14 @@ queryables:
     description: prompt and top_k to memory graph nodes, best first, optionally with the semantic point cloud
   - name: save
     key: sage/<robot>/memory/save
-    request: sage.MemoryPath
+    request: sage.MemorySnapshot
     reply: sage.Ack
-    description: write a snapshot (empty path - the next one in snapshot.directory)
+    description: write snapshot NAME.sagemem in snapshot.directory (empty name - the next numbered one)
   - name: load
     key: sage/<robot>/memory/load
-    request: sage.MemoryPath
+    request: sage.MemorySnapshot
     reply: sage.Ack
-    description: replace the memory by a snapshot (empty path - the newest valid one in snapshot.directory)
+    description: replace the memory by snapshot NAME of snapshot.directory (empty name - the newest valid numbered one)
   - name: clear
     key: sage/<robot>/memory/clear
     request: sage.Empty
@@ -78,6 +78,7 @@ config:
   snapshot.every_s: {default: 300.0, description: "snapshot this often while the map changes; 0: never"}
   snapshot.keep: {default: 3, description: "snapshots kept; older ones are deleted"}
   snapshot.restore_on_start: {default: true, description: "load the newest valid snapshot at start"}
+  snapshot.max_file_bytes: {default: 4294967296, description: "larger snapshot files are refused unread (memory/load, restore)"}
   sim.seed: {default: 0, description: "noise seed; each frame's content picks its stream"}
   sim.noise_std: {default: 0.3, description: "relative norm of the embedding noise"}
   sim.confidence_mean: {default: 0.8, description: "mean segment confidence"}

@@ -58,9 +58,10 @@ class SemanticSlots:
     def bytes_per_block(self) -> int:
         return self.slots * (self.local.itemsize + self.label.itemsize + self.confidence.itemsize)
 
-    @property
-    def bytes_held(self) -> int:
-        return self.capacity * self.bytes_per_block + 20 * len(self._pair_buf)
+    def bytes_held(self, blocks_used: int) -> int:
+        """Bytes of the slots of ``blocks_used`` blocks and of the (block, region) index (the slot arrays
+        are reserved for ``capacity`` blocks at start)."""
+        return blocks_used * self.bytes_per_block + 20 * len(self._pair_buf)
 
     def clear(self) -> None:
         self.local.fill(EMPTY_SLOT)

@@ -22,9 +22,11 @@ from sage.services.memory.embedding import SegmentSet, TextEmbedder
 class SimMemoryEmbedding:
     """Segments from ``SimTruth.instance_ids``; see the module docstring for the noise model."""
 
+    reads_truth = True
+
     def __init__(self, config: SimEmbeddingConfig, text_encoder: TextEmbedder) -> None:
         self._config = config
-        self._text = text_encoder
+        self.text_encoder = text_encoder
         self.embedding_dim = int(text_encoder.encode(["object"]).shape[1])
 
     def segment(
@@ -75,7 +77,7 @@ class SimMemoryEmbedding:
         ]
         if not keep:
             return []
-        vectors = self._text.encode([truth.categories[i] for i in keep])
+        vectors = self.text_encoder.encode([truth.categories[i] for i in keep])
         return [(np.array([i]), vectors[k : k + 1]) for k, i in enumerate(keep)]
 
     def _under_segment(

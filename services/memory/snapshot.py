@@ -11,7 +11,13 @@ the final name (``os.replace`` is atomic on POSIX) and the folder is fsynced. A 
 point leaves either the previous snapshots untouched or a new complete one, plus at worst a temporary
 file that readers ignore and the next start removes. In a snapshot folder, files are named
 ``memory-<sequence>.sagemem``; the newest valid one is restored and corrupt ones are skipped with a
-warning.
+warning. Rotation keeps the ``keep`` newest and, beyond them, the newest snapshot that verifies and
+holds a map, so a clear followed by saves cannot rotate the last good memory away; a snapshot whose
+content equals the newest one is not written twice.
+
+Files are read with :func:`read_regular`: opened without following a link and without blocking (a
+FIFO cannot stall the reader), refused unless regular, and refused beyond a size limit before a byte is
+read.
 """
 
 from __future__ import annotations
@@ -22,6 +28,8 @@ import json
 import logging
 import os
 import re
+import secrets
+import stat
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -30,6 +38,9 @@ from typing import Any
 
 import numpy as np
 
+from sage.common.bounded_text import echo
+from sage.common.errors import ErrorCode
+
 log = logging.getLogger(__name__)
 
 MAGIC = b"SAGEMEM\0"
@@ -37,7 +48,7 @@ FORMAT_NAME = "sage-memory-snapshot"
 FORMAT_VERSION = 1
 MAX_HEADER_BYTES = 1 << 20
 SNAPSHOT_PATTERN = re.compile(r"^memory-(\d{8})\.sagemem$")
-TEMP_PATTERN = re.compile(r"^\.memory-\d{8}\.sagemem\.tmp-\d+$")
+TEMP_PATTERN = re.compile(r"^\..+\.sagemem\.tmp-[0-9a-f]+$")
 ARRAY_NAMES = (
     "block_keys",
     "tsdf",
@@ -53,7 +64,16 @@ ARRAY_NAMES = (
 
 
 class SnapshotError(ValueError):
-    """A snapshot file that cannot be used; the message says which file and what is wrong with it."""
+    """A snapshot file that cannot be used; the message says which file and what is wrong with it.
+
+    ``reason`` is the same without the file's path (what a reply to a peer may say), ``code`` the
+    :class:`~sage.common.errors.ErrorCode` it maps to.
+    """
+
+    def __init__(self, source: str, reason: str, code: ErrorCode = ErrorCode.FAILED) -> None:
+        super().__init__(f"{source} {reason}")
+        self.reason = reason
+        self.code = code
 
 
 @dataclass
@@ -163,29 +183,29 @@ def decode_state(data: bytes, source: str = "snapshot") -> tuple[MemoryState, di
     """Verify and unpack a snapshot's bytes; raises :class:`SnapshotError` saying what is wrong."""
     prefix = len(MAGIC) + 4
     if data[: len(MAGIC)] != MAGIC[: len(data)]:
-        raise SnapshotError(f"{source} is not a SAGE memory snapshot (bad magic)")
+        raise SnapshotError(source, "is not a SAGE memory snapshot (bad magic)")
     if len(data) < prefix:
-        raise SnapshotError(f"{source} is truncated: {len(data)} bytes")
+        raise SnapshotError(source, f"is truncated: {len(data)} bytes")
     (header_len,) = struct.unpack_from("<I", data, len(MAGIC))
     if header_len > MAX_HEADER_BYTES or prefix + header_len > len(data):
-        raise SnapshotError(f"{source} is truncated or its header length ({header_len}) is invalid")
+        raise SnapshotError(source, f"is truncated or its header length ({header_len}) is invalid")
     try:
         header = json.loads(data[prefix : prefix + header_len])
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise SnapshotError(f"{source} has an unreadable header: {exc}") from exc
+        raise SnapshotError(source, f"has an unreadable header: {exc}") from exc
     if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
-        raise SnapshotError(f"{source} header does not name the format {FORMAT_NAME}")
+        raise SnapshotError(source, f"header does not name the format {FORMAT_NAME}")
     if header.get("version") != FORMAT_VERSION:
         raise SnapshotError(
-            f"{source} has format version {header.get('version')!r}; this build reads {FORMAT_VERSION}"
+            source, f"has format version {echo(header.get('version'))}; this build reads {FORMAT_VERSION}"
         )
     payload = data[prefix + header_len :]
     if len(payload) != header.get("payload_bytes"):
         raise SnapshotError(
-            f"{source} payload is {len(payload)} bytes, the header says {header.get('payload_bytes')}"
+            source, f"payload is {len(payload)} bytes, the header says {echo(header.get('payload_bytes'))}"
         )
     if hashlib.sha256(payload).hexdigest() != header.get("sha256"):
-        raise SnapshotError(f"{source} payload does not match its SHA-256 checksum")
+        raise SnapshotError(source, "payload does not match its SHA-256 checksum")
     try:
         with np.load(io.BytesIO(payload), allow_pickle=False) as arrays:
             loaded = {name: arrays[name] for name in arrays.files}
@@ -200,18 +220,22 @@ def decode_state(data: bytes, source: str = "snapshot") -> tuple[MemoryState, di
         )
         state.validate()
     except (KeyError, TypeError, ValueError, OSError) as exc:
-        raise SnapshotError(f"{source} content is invalid: {exc}") from exc
+        raise SnapshotError(source, f"content is invalid: {exc}") from exc
     return state, header
 
 
 def write_snapshot(path: str | Path, state: MemoryState) -> SnapshotInfo:
     """Write ``state`` to ``path`` atomically (temporary file, fsync, rename, fsync of the folder)."""
-    target = Path(path)
     data, header = encode_state(state)
+    return _write_encoded(Path(path), data, header)
+
+
+def _write_encoded(target: Path, data: bytes, header: dict[str, Any]) -> SnapshotInfo:
     target.parent.mkdir(parents=True, exist_ok=True)
-    temp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+    temp = target.with_name(f".{target.name}.tmp-{secrets.token_hex(8)}")
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
     try:
-        with open(temp, "wb") as file:
+        with open(os.open(temp, flags, 0o600), "wb") as file:
             file.write(data)
             file.flush()
             os.fsync(file.fileno())
@@ -222,42 +246,117 @@ def write_snapshot(path: str | Path, state: MemoryState) -> SnapshotInfo:
     return _info(target, len(data), header)
 
 
-def read_snapshot(path: str | Path) -> tuple[MemoryState, SnapshotInfo]:
-    """Read and verify a snapshot file."""
+def read_regular(path: Path, max_bytes: int | None = None) -> bytes:
+    """The bytes of ``path`` if it is a regular file of at most ``max_bytes``; never follows a final
+    symbolic link and never blocks on a FIFO or device (``FileNotFoundError`` when there is no file)."""
+    flags = os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        if isinstance(exc, FileNotFoundError):
+            raise
+        raise SnapshotError(str(path), "is not a regular file", ErrorCode.BAD_REQUEST) from exc
+    with open(fd, "rb", closefd=True) as file:
+        info = os.fstat(file.fileno())
+        if not stat.S_ISREG(info.st_mode):
+            raise SnapshotError(str(path), "is not a regular file", ErrorCode.BAD_REQUEST)
+        if max_bytes is not None and info.st_size > max_bytes:
+            raise SnapshotError(
+                str(path), f"is {info.st_size} bytes; the limit is {max_bytes}", ErrorCode.OVERSIZED
+            )
+        data = file.read(info.st_size + 1 if max_bytes is None else max_bytes + 1)
+    if max_bytes is not None and len(data) > max_bytes:  # grew while being read
+        raise SnapshotError(str(path), f"is over the limit of {max_bytes} bytes", ErrorCode.OVERSIZED)
+    return data
+
+
+def read_snapshot(path: str | Path, max_bytes: int | None = None) -> tuple[MemoryState, SnapshotInfo]:
+    """Read and verify a snapshot file (see :func:`read_regular`)."""
     source = Path(path)
     try:
-        data = source.read_bytes()
+        data = read_regular(source, max_bytes)
+    except FileNotFoundError:
+        raise
     except OSError as exc:
-        raise SnapshotError(f"cannot read snapshot {source}: {exc}") from exc
+        raise SnapshotError(str(source), f"cannot be read: {exc.strerror}") from exc
     state, header = decode_state(data, str(source))
     return state, _info(source, len(data), header)
 
 
 def list_snapshots(directory: str | Path) -> list[tuple[int, Path]]:
-    """(sequence, path) of the snapshot files in ``directory``, oldest first."""
+    """(sequence, path) of the numbered snapshot files in ``directory`` (links not followed), oldest first."""
     folder = Path(directory)
     if not folder.is_dir():
         return []
     found = []
-    for entry in folder.iterdir():
-        match = SNAPSHOT_PATTERN.match(entry.name)
-        if match and entry.is_file():
-            found.append((int(match.group(1)), entry))
+    with os.scandir(folder) as entries:
+        for entry in entries:
+            match = SNAPSHOT_PATTERN.match(entry.name)
+            if match and entry.is_file(follow_symlinks=False):
+                found.append((int(match.group(1)), Path(entry.path)))
     return sorted(found)
 
 
-def write_next_snapshot(directory: str | Path, state: MemoryState, keep: int) -> SnapshotInfo:
-    """Write the next snapshot in ``directory`` and delete all but the ``keep`` newest."""
+def write_next_snapshot(
+    directory: str | Path, state: MemoryState, keep: int, max_bytes: int | None = None
+) -> SnapshotInfo:
+    """Write the next numbered snapshot in ``directory`` and rotate (see the module docstring).
+
+    When ``state`` encodes to the same file as the newest snapshot (payload, counters and stamp),
+    nothing is written and that snapshot's info is returned.
+    """
     existing = list_snapshots(directory)
+    data, header = encode_state(state)
+    if existing:
+        newest = _header_of(existing[-1][1])
+        if newest == json.loads(json.dumps(header)):  # same payload, counters and stamp
+            return _info(existing[-1][1], existing[-1][1].stat().st_size, newest)
     sequence = existing[-1][0] + 1 if existing else 1
-    info = write_snapshot(Path(directory) / f"memory-{sequence:08d}.sagemem", state)
-    for _, old in list_snapshots(directory)[:-keep]:
-        old.unlink(missing_ok=True)
+    info = _write_encoded(Path(directory) / f"memory-{sequence:08d}.sagemem", data, header)
+    snapshots = list_snapshots(directory)
+    kept = {path for _, path in snapshots[-keep:]}
+    kept |= _newest_good(snapshots, max_bytes)
+    for _, old in snapshots:
+        if old not in kept:
+            old.unlink(missing_ok=True)
     return info
 
 
-def newest_snapshots(directory: str | Path) -> Iterator[tuple[MemoryState, SnapshotInfo]]:
-    """Valid snapshots in ``directory``, newest first; corrupt ones are skipped with a warning.
+def _newest_good(snapshots: list[tuple[int, Path]], max_bytes: int | None) -> set[Path]:
+    """The newest snapshot that verifies and holds at least one block (empty set when none does)."""
+    for _, path in reversed(snapshots):
+        header = _header_of(path)
+        if header is None or not header.get("blocks"):
+            continue
+        try:
+            read_snapshot(path, max_bytes)
+        except (SnapshotError, OSError):
+            continue
+        return {path}
+    return set()
+
+
+def _header_of(path: Path) -> dict[str, Any] | None:
+    """The JSON header of snapshot ``path`` (reads only the header); None when it has none."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+        with open(fd, "rb") as file:
+            if not stat.S_ISREG(os.fstat(file.fileno()).st_mode):
+                return None
+            prefix = file.read(len(MAGIC) + 4)
+            if len(prefix) < len(MAGIC) + 4 or prefix[: len(MAGIC)] != MAGIC:
+                return None
+            (length,) = struct.unpack_from("<I", prefix, len(MAGIC))
+            header = json.loads(file.read(min(length, MAX_HEADER_BYTES)))
+    except (OSError, ValueError):
+        return None
+    return header if isinstance(header, dict) else None
+
+
+def newest_snapshots(
+    directory: str | Path, max_bytes: int | None = None
+) -> Iterator[tuple[MemoryState, SnapshotInfo]]:
+    """Valid numbered snapshots in ``directory``, newest first; unusable ones are skipped with a warning.
 
     Temporary files left by a writer that was killed are removed first.
     """
@@ -270,8 +369,8 @@ def newest_snapshots(directory: str | Path) -> Iterator[tuple[MemoryState, Snaps
             entry.unlink(missing_ok=True)
     for _, path in reversed(list_snapshots(folder)):
         try:
-            yield read_snapshot(path)
-        except SnapshotError as exc:
+            yield read_snapshot(path, max_bytes)
+        except (SnapshotError, OSError) as exc:
             log.warning("skipping snapshot %s: %s", path, exc)
 
 

@@ -1,4 +1,4 @@
-"""A Zenoh router as a SAGE service (``sage run router``).
+"""A Zenoh router as a SAGE service (``sage router``).
 
 The Python Zenoh session in ``router`` mode routes for every client and peer that connects to it, so a
 machine without the ``zenohd`` binary can still host the hub of the stack. In containers the official

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torch.nn import functional
 
+from sage.common.model_files import MissingModelError, hf_download_hint
 from sage.common.sim_truth import SimTruth
 from sage.common.torch_device import resolve_device
 
@@ -36,12 +37,9 @@ def _weights_dtype(name: str, device: torch.device) -> torch.dtype:
 
 def _missing_weights_message(config: Blip2Config, source: str, reason: str) -> str:
     return (
-        f"BLIP-2 retrieval weights could not be loaded from {source} ({reason}). Provide them in one of two "
-        f"ways: (1) on a machine with internet run `huggingface-cli download {config.hf_model_id}` and copy "
-        "the Hugging Face cache (~/.cache/huggingface/hub, or $HF_HOME/hub) to this machine; or (2) save "
-        "the model and its processor with Blip2ForImageTextRetrieval.save_pretrained(DIR) and "
-        "AutoProcessor.save_pretrained(DIR) and set scorer.blip2.model_path to DIR. Without weights, "
-        "use scorer backend sim."
+        f"scorer backend blip2: BLIP-2 retrieval weights could not be loaded from {source} ({reason}); "
+        f"{hf_download_hint(config.hf_model_id)}, or save the model and its processor with "
+        "save_pretrained(DIR) and set scorer.blip2.model_path to DIR; without weights, use scorer backend sim"
     )
 
 
@@ -60,7 +58,7 @@ class Blip2ScorerBackend:
     def from_config(cls, config: Blip2Config, device: str) -> Blip2ScorerBackend:
         """Load weights and processor from ``model_path`` or the local Hugging Face cache, never the network.
 
-        Raises FileNotFoundError saying how to provide the weights when they are not there.
+        Raises MissingModelError (one line) saying how to provide the weights when they are not there.
         """
         from transformers import AutoProcessor, Blip2ForImageTextRetrieval
 
@@ -68,7 +66,7 @@ class Blip2ScorerBackend:
         if config.model_path is not None:
             source = str(config.model_path)
             if not config.model_path.is_dir():
-                raise FileNotFoundError(_missing_weights_message(config, source, "no such folder"))
+                raise MissingModelError(_missing_weights_message(config, source, "no such folder"))
         else:
             source = config.hf_model_id
         try:
@@ -77,7 +75,7 @@ class Blip2ScorerBackend:
                 source, local_files_only=True, dtype=_weights_dtype(config.dtype, torch_device)
             )
         except OSError as exc:
-            raise FileNotFoundError(
+            raise MissingModelError(
                 _missing_weights_message(config, source, str(exc).splitlines()[0])
             ) from exc
         log.info("loaded BLIP-2 retrieval model from %s on %s", source, torch_device)

@@ -41,6 +41,7 @@ from sage.common.schemas import (
     SimTruthMsg,
 )
 from sage.common.service import Service
+from sage.common.stamps import check_not_ahead
 from sage.services.sim.clock import ClockPacer, PacingConfig, SimTimer
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore
@@ -179,8 +180,11 @@ class SimService(Service[SimServiceConfig]):
         header = getattr(msg, "header", None)
         if not isinstance(header, Header):
             raise SageError(ErrorCode.INVALID, f"{msg.SCHEMA} on {stream} has no header to pace the clock by")
-        with self._lock:
-            self._pacer.observe(stream, header.stamp_s, time.monotonic())
+        with self._lock:  # a result for a frame not yet rendered is a forgery: refused and counted
+            stamp = check_not_ahead(
+                header.stamp_s, self.core.time_s, self.config.stamps.max_skew_s, f"{stream} stamp"
+            )
+            self._pacer.observe(stream, stamp, time.monotonic())
 
     def _step(self) -> None:
         """Advance the clock unless the pacer holds it, then publish each stream whose sim-time period passed.

@@ -84,6 +84,9 @@ class BaseConfig(_Section):
 
     radius_m: float = _f(0.18, "radius of the base's disc", gt=0.01, le=2.0)
     body_height_m: float = _f(1.0, "geometry below this height collides with the base", gt=0.1, le=3.0)
+    ground_clearance_m: float = _f(
+        0.03, "geometry entirely below this height (rugs, mats, thresholds) is driven over", ge=0.0, le=0.1
+    )
     max_linear_speed_mps: float = _f(0.5, "forward speed limit", gt=0.0, le=5.0)
     max_angular_speed_radps: float = _f(1.5, "turn rate limit", gt=0.0, le=10.0)
     control_period_s: float = _f(0.05, "longest integration and collision-check sub-step", gt=0.0, le=1.0)
@@ -147,6 +150,11 @@ class GroundTruthConfig(_Section):
         1.0, "success: the base this close to the target's footprint", gt=0.0, le=10.0
     )
     margin_m: float = _f(1.0, "grid extent beyond the scene bounds", ge=0.0, le=20.0)
+    walkable_categories: tuple[str, ...] = Field(
+        default=("rug",),
+        description="floor coverings: the base drives over objects of these categories (they are still "
+        "rendered, seen and searchable, never obstacles)",
+    )
 
 
 class SimConfig(StrictModel):

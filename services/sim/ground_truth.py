@@ -1,7 +1,8 @@
 """What the evaluation knows and the robot does not (DESIGN.md 5.5).
 
-Instances with category, footprint, centroid and room; the true navigable grid (scene geometry within
-the base's body height, inflated by the base radius); geodesic distances on it by Dijkstra with
+Instances with category, footprint, centroid and room; the true navigable grid (scene geometry
+between the base's ground clearance and its body height, inflated by the base radius; floor coverings,
+``walkable_categories``, are driven over and objects entirely above the body never touch it); geodesic distances on it by Dijkstra with
 8-connectivity; success regions (navigable cells within the success distance of an instance's
 footprint); visibility as pixel counts in an instance-id image. The same grid answers the motion
 model's collision check, so "never passes through obstacles" means the base's disc never overlaps
@@ -56,7 +57,13 @@ class GroundTruth:
         lo, hi = scene.bounds_xy()
         self.grid = GridGeometry.covering(lo, hi, config.resolution_m, config.margin_m)
         solids = scene_solids(scene, meshes)
-        self.obstacles = rasterize(self.grid, solids, 0.0, base.body_height_m)
+        walkable = {o.id for o in scene.objects if o.category in config.walkable_categories}
+        self.obstacles = rasterize(
+            self.grid,
+            [s for s in solids if s.instance_id not in walkable],
+            base.ground_clearance_m,
+            base.body_height_m,
+        )
         self.room_ids = self._room_raster(scene.rooms)
         self.clearance_m = clearance_m(self.obstacles, self.grid.resolution_m)
         self.navigable = navigable_mask(

@@ -88,7 +88,7 @@ SAMPLES: list[s.Message] = [
         points=np.zeros((5, 3), np.float32),
         point_scores=np.zeros(5, np.float32),
     ),
-    s.MemoryPath(path="/tmp/x"),
+    s.MemorySnapshot(name="before-demo"),
     s.MemoryStats(
         keyframes_integrated=1,
         blocks_used=2,

@@ -56,4 +56,4 @@ def test_a_name_registers_once() -> None:
 def test_every_service_registers_the_backends_its_config_accepts() -> None:
     assert SCORER_BACKENDS.names() == sorted(get_args(ScorerBackendName)) == ["blip2", "sim"]
     assert DETECTOR_BACKENDS.names() == sorted(get_args(DetectorBackendName)) == ["sim", "yoloe"]
-    assert MEMORY_BACKENDS.names() == ["sim"]
+    assert MEMORY_BACKENDS.names() == ["fastsam_clip", "sim"]

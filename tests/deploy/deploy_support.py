@@ -347,3 +347,56 @@ def dashboard_queries() -> list[tuple[str, str]]:
                     expr = expr.replace(variable, value)
                 queries.append((f"{path.name}: {panel['title']}", expr))
     return queries
+
+
+# -- metrics against dashboards ----------------------------------------------------------------------
+
+EXTERNAL_EXPORTERS = {"DCGM_": "dcgm-exporter (profile gpu): the GPU's own figures"}
+"""Name prefixes of metrics a dashboard shows that no SAGE service exports, and who exports them."""
+
+NOT_ON_DASHBOARDS = {
+    "process_virtual_memory_bytes": "address space, not memory used: resident memory is on the dashboard",
+    "process_start_time_seconds": "a restart shows as a new instance label on every panel",
+    "process_open_fds": "for chasing a descriptor leak with PromQL, not for operating the stack",
+    "process_max_fds": "a limit of the container, not of SAGE",
+}
+"""Metric families the services export on purpose without a panel, each with the reason."""
+
+_SAMPLE_SUFFIXES = ("_total", "_bucket", "_count", "_sum", "_created")
+
+
+def metric_family(name: str, families: set[str]) -> str:
+    """The family a sample or dashboard name belongs to (``x_bucket`` -> ``x``) among ``families``."""
+    for suffix in _SAMPLE_SUFFIXES:
+        if name.endswith(suffix) and name.removesuffix(suffix) in families:
+            return name.removesuffix(suffix)
+    return name
+
+
+def exported_families(metrics_text: str) -> set[str]:
+    """The metric families a metrics page declares (counters without their ``_total``)."""
+    return {family.name for family in text_string_to_metric_families(metrics_text)}
+
+
+def dashboard_families(families: set[str]) -> dict[str, str]:
+    """``{family: panel}`` for every metric the dashboards read, named as in ``families`` where it is one."""
+    return {
+        metric_family(name, families): panel
+        for panel, expr in dashboard_queries()
+        for name in promql_metric_names(expr)
+    }
+
+
+def external(name: str) -> bool:
+    return name.startswith(tuple(EXTERNAL_EXPORTERS))
+
+
+def cross_check(exported: set[str]) -> tuple[dict[str, str], set[str]]:
+    """Dashboard metrics nobody exports (``{name: panel}``), and exported families with no panel that
+    are not in :data:`NOT_ON_DASHBOARDS`."""
+    shown = dashboard_families(exported)
+    not_exported = {
+        name: panel for name, panel in shown.items() if name not in exported and not external(name)
+    }
+    not_shown = exported - set(shown) - set(NOT_ON_DASHBOARDS)
+    return not_exported, not_shown

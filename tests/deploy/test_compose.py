@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import re
 import subprocess
 import tomllib
@@ -53,7 +54,12 @@ def _normalised(compose_bin: str, files: tuple[str, ...], profile: str) -> str:
 
 
 def sage_services(config: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    return {name: svc for name, svc in config["services"].items() if svc.get("image") in SAGE_IMAGES}
+    """The containers that run a SAGE service (not the `sage` command-line container)."""
+    return {
+        name: svc
+        for name, svc in config["services"].items()
+        if svc.get("image") in SAGE_IMAGES and "cli" not in svc.get("profiles", [])
+    }
 
 
 def sage_name(svc: dict[str, Any]) -> str:
@@ -162,7 +168,7 @@ def test_gpu_profile_reserves_an_nvidia_gpu_and_mounts_the_models(compose_bin: s
     services = model(compose_bin, ["docker-compose.yml"], "gpu")["services"]
     for compose_name in ("scorer-gpu", "detector-gpu", "memory-gpu"):
         svc = services[compose_name]
-        assert svc["image"] == "sage:cuda" and svc["build"]["args"] == {"VARIANT": "cuda"}
+        assert svc["image"] == "sage:cuda" and svc["build"]["args"]["VARIANT"] == "cuda"
         (device,) = svc["deploy"]["resources"]["reservations"]["devices"]
         assert device["driver"] == "nvidia" and "gpu" in device["capabilities"], compose_name
         (models,) = [v for v in svc["volumes"] if v["target"] == "/models"]
@@ -206,7 +212,97 @@ def test_memory_host_joins_through_its_zenoh_file(compose_bin: str) -> None:
         assert Path(svc["build"]["context"]) == REPO
 
 
+# -- what a plain `docker compose up` starts (.env) --------------------------------------------------------
+
+CPU_STACK = {"zenoh", "sim", "scorer", "detector", "memory", "coordinator", "prometheus", "grafana"}
+GPU_STACK = {"zenoh", "sim", "scorer-gpu", "detector-gpu", "memory-gpu", "coordinator"}
+GPU_STACK |= {"prometheus", "grafana", "dcgm-exporter"}
+
+
+def plain_up(compose_bin: str, **variables: str) -> dict[str, Any]:
+    """The model `docker compose up` would run, without any --profile: profiles come from .env."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("COMPOSE_", "SAGE_"))}
+    result = subprocess.run(
+        [compose_bin, "config", "--format", "json"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=60,
+        check=False,
+        env={**env, **variables},
+    )
+    assert result.returncode == 0, result.stderr
+    return dict(json.loads(result.stdout))
+
+
+def test_the_compose_binary_fails_where_it_should(compose_bin: str) -> None:
+    """The tests call compose-go's binary: its Python wrapper exits 0 even for a file that is not there."""
+    result = compose(compose_bin, ["no-such-file.yml"], "cpu", "config", "-q")
+    assert result.returncode != 0 and "no-such-file.yml" in result.stderr
+
+
+def test_a_plain_up_starts_the_whole_cpu_stack(compose_bin: str) -> None:
+    services = plain_up(compose_bin)["services"]
+    assert set(services) == CPU_STACK
+    for compose_name, svc in sage_services({"services": services}).items():
+        name = sage_name(svc)
+        config = load_config(service_class(name).config_model, name, environ=svc["environment"])
+        if name in ("scorer", "detector", "memory"):
+            assert config.backend == "sim", f"{compose_name} runs {config.backend}, not the sim backend"
+    assert "SAGE_SIM__SCENE_DIR" not in services["sim"]["environment"], "the built-in simulator's home"
+
+
+def test_the_gpu_stack_is_one_variable_away(compose_bin: str) -> None:
+    services = plain_up(compose_bin, COMPOSE_PROFILES="gpu")["services"]
+    assert set(services) == GPU_STACK
+    (device,) = services["dcgm-exporter"]["deploy"]["resources"]["reservations"]["devices"]
+    assert device["driver"] == "nvidia" and "gpu" in device["capabilities"]
+    assert [str(p) for p in services["dcgm-exporter"]["expose"]] == ["9400"]
+
+
+def test_images_are_labelled_with_the_code_version(compose_bin: str) -> None:
+    version = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["version"]
+    for profile in ("cpu", "gpu"):
+        for compose_name, svc in plain_up(compose_bin, COMPOSE_PROFILES=profile)["services"].items():
+            if svc.get("image") in SAGE_IMAGES:
+                assert svc["build"]["args"]["SAGE_VERSION"] == version, compose_name
+                assert "SAGE_REVISION" in svc["build"]["args"], compose_name
+    app = (REPO / "deploy/Dockerfile").read_text().partition("AS app")[2]
+    assert 'org.opencontainers.image.version="${SAGE_VERSION}"' in app
+    assert 'org.opencontainers.image.revision="${SAGE_REVISION}"' in app
+    assert re.search(r"^ARG SAGE_VERSION", app, flags=re.MULTILINE), "the ARG must be declared in the stage"
+
+
+def test_the_command_line_container_reaches_the_stack(compose_bin: str) -> None:
+    """`docker compose run --rm sage search bed`: not started by `up`, pointed at the router by name."""
+    for profile in ("cpu", "gpu"):
+        assert "sage" not in plain_up(compose_bin, COMPOSE_PROFILES=profile)["services"]
+    cli = plain_up(compose_bin, COMPOSE_PROFILES="cli")["services"]["sage"]
+    assert cli["image"] == "sage:cpu" and cli.get("entrypoint") is None, "the image's entrypoint is `sage`"
+    assert cli["environment"]["SAGE_CONNECT"] == "tcp/zenoh:7447"
+    assert cli["depends_on"]["zenoh"]["condition"] == "service_healthy"
+    assert 'ENTRYPOINT ["sage"]' in (REPO / "deploy/Dockerfile").read_text()
+
+
 # -- Dockerfile ------------------------------------------------------------------------------------------
+
+
+def test_torch_alone_comes_from_its_index_without_dependencies() -> None:
+    """torch and torchvision from PyTorch's index with --no-deps; everything else from the normal index."""
+    stage = (REPO / "deploy/Dockerfile").read_text().partition("AS deps-cpu")[2].partition("FROM ")[0]
+    commands = [c.strip() for c in re.sub(r"\\\n", " ", stage).split("&&")]
+    installs = [c.removeprefix("RUN ").strip() for c in commands if "pip install" in c]
+    torch_install, rest = installs
+    assert "--no-deps" in torch_install and '--index-url "${TORCH_INDEX_URL}"' in torch_install
+    assert "grep -E '^(torch|torchvision)==' constraints.txt" in torch_install
+    assert "index-url" not in rest and "-r requirements.txt" in rest and "-c constraints.txt" in rest
+    pins = [
+        line
+        for line in (REPO / "constraints.txt").read_text().splitlines()
+        if re.match(r"^(torch|torchvision)==", line)
+    ]
+    dependencies = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["dependencies"]
+    assert sorted(pins) == sorted(d for d in dependencies if d.startswith(("torch==", "torchvision==")))
 
 
 def dockerignore_includes(path: str, patterns: list[str]) -> bool:

@@ -8,12 +8,26 @@ query is parsed by Prometheus's own PromQL parser (promtool check rules).
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 from pathlib import Path
 
 import pytest
 import yaml
-from deploy_support import GRAFANA, dashboard_files, dashboard_queries, promql_metric_names, require_tool
+from deploy_support import (
+    GRAFANA,
+    NOT_ON_DASHBOARDS,
+    cross_check,
+    dashboard_families,
+    dashboard_files,
+    dashboard_queries,
+    exported_families,
+    promql_metric_names,
+    require_tool,
+)
+from prometheus_client import generate_latest
+
+from sage.common.metrics import ServiceMetrics
 
 REPO = Path(__file__).resolve().parents[2]
 DATASOURCE = yaml.safe_load((GRAFANA / "datasources" / "prometheus.yml").read_text())["datasources"][0]
@@ -113,3 +127,41 @@ def test_every_query_parses(tmp_path: Path) -> None:
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert f"SUCCESS: {len(rules)} rules found" in result.stdout
+
+
+SERVICE_METRIC = re.compile(r"\.(set_gauge|count)\(\s*\"(sage_\w+)\"")
+"""A service-specific gauge or counter: ``metrics.set_gauge("sage_...", ...)`` / ``metrics.count(...)``."""
+
+
+def code_families() -> set[str]:
+    """Every family a service can export: the runtime's own (ServiceMetrics) and each service's extras.
+
+    The extras are created on first use, so they are read from the code here; test_stack.py checks the
+    same against the pages a running stack serves.
+    """
+    families = exported_families(generate_latest(ServiceMetrics("any", "any").registry).decode())
+    for folder in ("services", "common", "sage"):
+        for path in (REPO / folder).rglob("*.py"):
+            for kind, name in SERVICE_METRIC.findall(path.read_text()):
+                families.add(name.removesuffix("_total") if kind == "count" else name)
+    return families
+
+
+def test_every_metric_is_on_a_dashboard_or_deliberately_absent() -> None:
+    families = code_families()
+    assert {"sage_memory_frame_bytes", "sage_search_active", "sage_message_bytes"} <= families
+    not_exported, not_shown = cross_check(families)
+    assert not not_exported, f"named in a dashboard but exported by no service: {not_exported}"
+    assert not not_shown, (
+        f"exported but on no dashboard (add a panel or a NOT_ON_DASHBOARDS reason): {not_shown}"
+    )
+    stale = {
+        name for name in NOT_ON_DASHBOARDS if name not in families or name in dashboard_families(families)
+    }
+    assert not stale, f"NOT_ON_DASHBOARDS names what is not exported, or is on a dashboard: {stale}"
+
+
+def test_the_queue_depth_gauge_is_gone() -> None:
+    """Nothing in SAGE queues (rings of one, DESIGN.md rule 6), so no queue-depth gauge is promised."""
+    assert "sage_queue_depth" not in code_families()
+    assert "sage_queue_depth" not in (REPO / "docs/operations.md").read_text()

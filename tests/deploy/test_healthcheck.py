@@ -34,7 +34,7 @@ def healthcheck(
 def test_healthcheck_finds_its_own_instance_only(processes: Processes, tmp_path: Path) -> None:
     router = f"tcp/127.0.0.1:{free_tcp_port()}"
     router_env = dict(os.environ, SAGE_ROUTER__ZENOH__LISTEN=json.dumps([router]))
-    processes.start("router", [PYTHON, "-m", "sage", "run", "router"], router_env)
+    processes.start("router", [PYTHON, "-m", "sage", "router"], router_env)
     env = service_env("coordinator", router)
     service = processes.start("coordinator", [PYTHON, "-m", "sage", "run", "coordinator"], env)
     instance = (

@@ -328,7 +328,7 @@ def test_memory_on_another_host_over_tls(
         SAGE_ROUTER__ZENOH__CONNECT=json.dumps([router]),
         SAGE_ROUTER__ZENOH__SHARED_MEMORY="false",
     )
-    processes.start("gateway", [PYTHON, "-m", "sage", "run", "router"], gateway_env, netns=robot.netns)
+    processes.start("gateway", [PYTHON, "-m", "sage", "router"], gateway_env, netns=robot.netns)
     memory_env = dict(
         os.environ,
         SAGE_MEMORY__ZENOH__CONFIG_FILE=str(credentials.memory_config),

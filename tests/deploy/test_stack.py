@@ -4,7 +4,8 @@
 a second detector replica joins, and a search runs so that every component has something to do.
 Debian's Prometheus scrapes them all with deploy/prometheus/prometheus.yml (its DNS discovery swapped
 for loopback targets). The module checks that every target is up, that every metric a dashboard names
-is exported by some service, that every dashboard query runs, and that the two detector replicas share
+is exported by some service and every exported one is on a dashboard (or deliberately not), that every
+dashboard query runs, and that the two detector replicas share
 the frames: each handles its own share, none handles a frame twice, and both appear in the metrics.
 """
 
@@ -28,10 +29,10 @@ from deploy_support import (
     STACK_SERVICES,
     Processes,
     PrometheusServer,
+    cross_check,
     dashboard_queries,
-    exported_names,
+    exported_families,
     http_get,
-    promql_metric_names,
     service_env,
     wait_until,
 )
@@ -178,18 +179,15 @@ def test_prometheus_scrapes_every_service(prometheus: PrometheusServer, searched
     assert {t["labels"]["service"] for t in targets} == set(STACK_SERVICES)
 
 
-def test_every_dashboard_metric_is_exported(searched: Stack) -> None:
+def test_every_dashboard_metric_is_exported_and_every_exported_one_shown(searched: Stack) -> None:
+    """The dashboards against the pages the services really serve, both ways (deploy_support.cross_check)."""
     exported: set[str] = set()
     for ports in searched.metrics_ports.values():
         for port in ports:
-            exported |= exported_names(http_get(f"http://127.0.0.1:{port}/metrics"))
-    missing = {
-        name: panel
-        for panel, expr in dashboard_queries()
-        for name in promql_metric_names(expr)
-        if name not in exported
-    }
-    assert not missing, f"named in a dashboard but exported by no service: {missing}"
+            exported |= exported_families(http_get(f"http://127.0.0.1:{port}/metrics"))
+    not_exported, not_shown = cross_check(exported)
+    assert not not_exported, f"named in a dashboard but exported by no service: {not_exported}"
+    assert not not_shown, f"exported but on no dashboard and not in NOT_ON_DASHBOARDS: {not_shown}"
 
 
 def test_every_dashboard_query_runs(prometheus: PrometheusServer) -> None:

@@ -67,6 +67,16 @@ class ObjectRecord:
     method: str
     matched_name: str
     similarity: float | None
+    reason: str
+
+
+@dataclass(frozen=True)
+class LabelRecord:
+    """How one model (or nested model) was labelled, whatever became of it, for the import report."""
+
+    element: str
+    names: tuple[str, ...]
+    label: Label
 
 
 @dataclass
@@ -79,6 +89,7 @@ class AssembledScene:
     structure: list[str] = field(default_factory=list)
     ignored: list[str] = field(default_factory=list)
     empty: list[str] = field(default_factory=list)
+    labels: list[LabelRecord] = field(default_factory=list)
 
 
 @dataclass
@@ -104,8 +115,9 @@ def assemble_world(
     groups: list[_Group] = []
     structure = _Group(Label("structure", None, "table", ""), "structure", np.eye(4))
     ignored: list[str] = []
+    labels: list[LabelRecord] = []
     for model in world.models:
-        _walk(model, None, labeler, groups, structure, ignored)
+        _walk(model, None, labeler, groups, structure, ignored, labels)
     objects: list[SceneObject] = []
     records: list[ObjectRecord] = []
     meshes: dict[str, MeshData] = {}
@@ -127,6 +139,7 @@ def assemble_world(
                 group.label.method,
                 group.label.matched_name,
                 group.label.similarity,
+                group.label.reason,
             )
         )
     for obj, record in extra_objects:
@@ -134,7 +147,13 @@ def assemble_world(
         objects.append(obj.model_copy(update={"id": new_id}))
         records.append(
             ObjectRecord(
-                new_id, record.name, record.category, record.method, record.matched_name, record.similarity
+                new_id,
+                record.name,
+                record.category,
+                record.method,
+                record.matched_name,
+                record.similarity,
+                record.reason,
             )
         )
     surfaces = [s.transformed(v.T_world) for v in structure.visuals for s in v.surfaces]
@@ -149,7 +168,7 @@ def assemble_world(
         walls=walls,
         objects=objects,
     )
-    return AssembledScene(scene, meshes, records, structure.members, ignored, empty)
+    return AssembledScene(scene, meshes, records, structure.members, ignored, empty, labels)
 
 
 def _walk(
@@ -159,8 +178,11 @@ def _walk(
     groups: list[_Group],
     structure: _Group,
     ignored: list[str],
+    labels: list[LabelRecord],
 ) -> None:
-    own = labeler.label(model.names() or ["unnamed"])
+    names = model.names() or ["unnamed"]
+    own = labeler.label(names)
+    labels.append(LabelRecord(model.element, tuple(names), own))
     merged = parent is not None and (
         own.method == "unknown"
         or (own.kind == "structure" and own.method == "table" and _known_object(parent.label))
@@ -187,7 +209,7 @@ def _walk(
         else:
             group.visuals.extend(link.visuals)
     for child in model.models:
-        _walk(child, group, labeler, groups, structure, ignored)
+        _walk(child, group, labeler, groups, structure, ignored, labels)
 
 
 def _leaf_name(element: str) -> str:

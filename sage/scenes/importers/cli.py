@@ -46,8 +46,9 @@ def add_commands(subparsers: Any) -> None:
     )
     ros.add_argument(
         "--unknown-cells",
-        choices=["occupied", "free"],
-        help="what unknown map cells become (default: occupied)",
+        choices=["solid", "free", "unknown"],
+        help="what unknown map cells become: solid walls, free floor, or unknown (no wall and no floor: "
+        "the robot never drives there and sees nothing there) (default: solid)",
     )
     _common(ros)
     ros.set_defaults(func=cmd_import_map)
@@ -72,6 +73,12 @@ def _common(parser: argparse.ArgumentParser) -> None:
         help=f"least name-to-category embedding similarity (default {defaults.similarity_floor})",
     )
     parser.add_argument(
+        "--similarity-margin",
+        type=float,
+        help="how much the nearest category must beat the second by, else the model stays 'object' "
+        f"(default {defaults.similarity_margin})",
+    )
+    parser.add_argument(
         "--room-type",
         choices=ROOM_TYPES,
         help=f"type of the single room when no polygons are given (default {defaults.default_room_type})",
@@ -85,6 +92,7 @@ def _config(args: argparse.Namespace, **extra: object) -> Any:
     given = {
         "wall_height_m": args.wall_height_m,
         "similarity_floor": args.similarity_floor,
+        "similarity_margin": args.similarity_margin,
         "default_room_type": args.room_type,
         **extra,
     }

@@ -47,6 +47,12 @@ class ImportConfig(BaseModel):
         le=1.0,
         description="least text-embedding similarity for a name to take a category",
     )
+    similarity_margin: float = Field(
+        default=0.05,
+        ge=0.0,
+        le=1.0,
+        description="how much the nearest category's similarity must beat the second-nearest's",
+    )
     open_margin_m: float = Field(
         default=1.0, ge=0.0, le=50.0, description="floor around the objects of a world without structure"
     )
@@ -56,9 +62,10 @@ class ImportConfig(BaseModel):
     reach_distance_m: float = Field(
         default=1.0, gt=0.0, le=10.0, description="an object is reachable within this"
     )
-    unknown_cells: Literal["occupied", "free"] = Field(
-        default="occupied",
-        description="what a ROS map's unknown cells become (occupied: solid, never driven)",
+    unknown_cells: Literal["solid", "free", "unknown"] = Field(
+        default="solid",
+        description="what a ROS map's unknown cells become: solid walls, free floor, or unknown "
+        "(neither wall nor floor: never driven, nothing there to see)",
     )
 
     @model_validator(mode="after")

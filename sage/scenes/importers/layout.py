@@ -92,7 +92,7 @@ def layout_objects(
     out = []
     for k, entry in enumerate(layout.objects):
         object_id = first_id + k
-        category, method, similarity = _category(entry.category, labeler)
+        category, method, similarity, reason = _category(entry.category, labeler)
         element = f"objects[{k}]"
         if method == "kept":
             problems.warning(
@@ -114,18 +114,18 @@ def layout_objects(
             parts=[Part(shape="box", size_m=size)],
         )
         name = entry.name or f"{element}:{entry.category}"
-        out.append((obj, ObjectRecord(object_id, name, category, method, entry.category, similarity)))
+        out.append((obj, ObjectRecord(object_id, name, category, method, entry.category, similarity, reason)))
     return out
 
 
-def _category(written: str, labeler: CategoryLabeler) -> tuple[str, str, float | None]:
-    """(category, how it was decided, similarity) for a category as the user wrote it."""
+def _category(written: str, labeler: CategoryLabeler) -> tuple[str, str, float | None, str]:
+    """(category, how it was decided, similarity, why) for a category as the user wrote it."""
     if written in labeler.categories:
-        return written, "given", None
+        return written, "given", None, "a simulator category, as written in the objects file"
     label = labeler.label([written])
     if label.kind == "object" and label.category is not None and label.category != UNKNOWN_CATEGORY:
-        return label.category, label.method, label.similarity
-    return written, "kept", label.similarity
+        return label.category, label.method, label.similarity, label.reason
+    return written, "kept", label.similarity, f"kept as written ({label.reason})"
 
 
 def _typical_size(category: str) -> Vec3 | None:

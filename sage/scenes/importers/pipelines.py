@@ -21,7 +21,7 @@ from sage.scenes.importers.labels import CategoryLabeler, TextEncoderLike
 from sage.scenes.importers.layout import Layout, layout_objects, layout_rooms
 from sage.scenes.importers.problems import ProblemLog
 from sage.scenes.importers.report import ImportReport, build_report, reachable_objects
-from sage.scenes.importers.rosmap import map_occupancy, map_scene
+from sage.scenes.importers.rosmap import map_occupancy, map_scene, unknown_grey_warning
 from sage.scenes.importers.sdf import read_world
 
 log = logging.getLogger(__name__)
@@ -48,7 +48,9 @@ def make_labeler(
 
         encoder = shared_text_encoder()
     overrides = read_label_overrides(labels_file) if labels_file is not None else []
-    return CategoryLabeler(list(CATEGORIES), encoder, config.similarity_floor, overrides)
+    return CategoryLabeler(
+        list(CATEGORIES), encoder, config.similarity_floor, overrides, config.similarity_margin
+    )
 
 
 def import_sdf(
@@ -79,6 +81,9 @@ def import_map(
     """A ROS map_server floor plan with a layout file's objects and rooms as a scene."""
     problems = ProblemLog(keep_going=keep_going)
     meta, value, alpha = read_map(map_file)
+    warning = unknown_grey_warning(value, alpha, meta)
+    if warning is not None:
+        problems.warning(str(map_file), *warning)
     layout = read_layout(layout_file) if layout_file is not None else Layout()
     objects = layout_objects(layout, labeler, problems, str(layout_file))
     assembled = map_scene(
@@ -94,15 +99,19 @@ def _finish(
     config: ImportConfig,
     problems: ProblemLog,
 ) -> ImportResult:
-    reach, area = reachable_objects(assembled.scene, assembled.meshes, config)
+    reach_m, area = reachable_objects(assembled.scene, assembled.meshes, config)
     for record in assembled.objects:
-        if not reach.get(record.id, False):
+        if reach_m[record.id] > config.reach_distance_m:
             log.warning(
-                "object %d (%s, %s) is not reachable to within %.2f m",
+                "object %d (%s, %s) is not reachable: the robot's region comes %.2f m from it by the "
+                "shortest path around walls, more than %.2f m",
                 record.id,
                 record.name,
                 record.category,
+                reach_m[record.id],
                 config.reach_distance_m,
             )
-    report = build_report(source, importer, assembled, reach, area, problems.problems)
+    report = build_report(
+        source, importer, assembled, reach_m, config.reach_distance_m, area, problems.problems
+    )
     return ImportResult(assembled, report)

@@ -6,12 +6,14 @@ import pytest
 
 from sage.common.geometry.grid import GridGeometry
 from sage.common.scene import ObjectPose, SceneObject
-from sage.scenes.categories import CATEGORIES, COLORS, ROOM_PRIORS
+from sage.scenes.categories import CATEGORIES, COLORS, KITCHENETTE, ROOM_PRIORS
 from sage.services.sim.geometry import part_solid, rasterize
 
 PLACED_ON_OR_HUNG = {
     r.category for rules in ROOM_PRIORS.values() for r in rules if r.placement in ("on", "wall_mounted")
 }
+GENERATED = {r.category for rules in (*ROOM_PRIORS.values(), KITCHENETTE) for r in rules}
+"""What the generator places; the other categories are for imported scenes and their labels."""
 
 
 def test_at_least_25_categories_including_hm3d_objectnav_ones() -> None:
@@ -54,10 +56,11 @@ def test_room_priors_name_known_categories_and_anchors() -> None:
                 )
 
 
-@pytest.mark.parametrize("name", sorted(set(CATEGORIES) - PLACED_ON_OR_HUNG))
+@pytest.mark.parametrize("name", sorted(GENERATED - PLACED_ON_OR_HUNG))
 @pytest.mark.parametrize("corner", [0, 1])
 def test_what_the_base_can_hit_the_lidar_plane_crosses(name: str, corner: int) -> None:
-    """Parts below the body height stay within the footprint of parts crossing the 0.25 m scan plane."""
+    """Parts below the body height of generated objects stay within the footprint of parts crossing
+    the 0.25 m scan plane (imported objects have their own geometry)."""
     cat = CATEGORIES[name]
     w, d, h = (rng[corner] for rng in cat.size_range_m)
     d = w if cat.round else d
@@ -80,3 +83,10 @@ def test_hung_categories_hang_above_the_body() -> None:
     for name in ("picture", "mirror"):
         mount = CATEGORIES[name].mount_height_range_m
         assert mount is not None and mount[0] > 1.0
+
+
+def test_furnished_home_categories_are_for_imports_and_labels_only() -> None:
+    """Growing the list must not change generated homes: the generator places none of the new ones."""
+    imported_only = {"rug", "curtain", "ceiling light", "shoe rack", "rack", "vase", "clock", "kettle"}
+    assert imported_only <= set(CATEGORIES)
+    assert not imported_only & GENERATED

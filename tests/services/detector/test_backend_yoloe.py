@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from sage.bench.perception import SyntheticObject, random_prompt_embeddings, synthetic_frame
+from sage.common.model_files import MissingModelError
 from sage.services.detector.backend_yoloe import YoloeDetectorBackend, load_prompt_embeddings
 from sage.services.detector.config import DetectorConfig, YoloeConfig
 from sage.services.detector.core import DETECTOR_BACKENDS, DetectorCore
@@ -101,10 +102,10 @@ def test_a_foreign_npz_is_refused(tmp_path: Path) -> None:
 
 
 def test_missing_weights_say_how_to_provide_them(tmp_path: Path) -> None:
-    with pytest.raises(FileNotFoundError, match=r"are not configured.*detector\.yoloe\.weights_path"):
+    with pytest.raises(MissingModelError, match=r"are not configured.*detector\.yoloe\.weights_path"):
         DETECTOR_BACKENDS.build(DetectorConfig(backend="yoloe"))
     config = DetectorConfig(backend="yoloe", yoloe=YoloeConfig(weights_path=tmp_path / "yoloe-11s-seg.pt"))
-    with pytest.raises(FileNotFoundError, match=r"not found at .*yoloe-11s-seg\.pt"):
+    with pytest.raises(MissingModelError, match=r"not found at .*yoloe-11s-seg\.pt"):
         DETECTOR_BACKENDS.build(config)
 
 

@@ -19,9 +19,9 @@ from sage.common.schemas import (
     Empty,
     ErrorReply,
     Header,
-    MemoryPath,
     MemoryQuery,
     MemoryReply,
+    MemorySnapshot,
     MemoryStats,
     Pose,
     RGBDFrame,
@@ -97,12 +97,12 @@ def test_integrates_frames_and_answers_queries(memory: tuple[MemoryService, Tran
     if reply.nodes:
         assert reply.points is not None and reply.points.shape[1] == 3
 
-    saved = transport.call("memory/save", MemoryPath(), Ack)
+    saved = transport.call("memory/save", MemorySnapshot(), Ack)
     assert saved.ok and "saved" in saved.message
     before = transport.call("memory/query", MemoryQuery(prompt=seen[0]), MemoryReply)
     assert transport.call("memory/clear", Empty(), Ack).ok
     assert transport.call("memory/stats", Empty(), MemoryStats).blocks_used == 0
-    assert transport.call("memory/load", MemoryPath(), Ack).ok
+    assert transport.call("memory/load", MemorySnapshot(), Ack).ok
     after = transport.call("memory/query", MemoryQuery(prompt=seen[0]), MemoryReply)
     assert [n.position for n in after.nodes] == [n.position for n in before.nodes]
 
@@ -114,7 +114,7 @@ def test_bad_requests_are_refused_and_the_service_goes_on(memory: tuple[MemorySe
     error = codec.decode(replies[0].err.payload.to_bytes(), ErrorReply)
     assert error.code == ErrorCode.INVALID and "top_k" in error.message
     with pytest.raises(RpcError) as info:
-        transport.call("memory/load", MemoryPath(path="/nonexistent/snapshot.sagemem"), Ack)
-    assert info.value.code == ErrorCode.FAILED and "nonexistent" in info.value.message
+        transport.call("memory/load", MemorySnapshot(name="nonexistent"), Ack)
+    assert info.value.code == ErrorCode.NOT_FOUND and "nonexistent" in info.value.message
     assert transport.call("memory/stats", Empty(), MemoryStats).device == "CPU:0"
     assert service.state == "active"

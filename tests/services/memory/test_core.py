@@ -31,7 +31,7 @@ def _core(text_encoder: TextEncoder, **sections: dict[str, object]) -> MemoryCor
     """A memory with a small block budget (the room needs about 1,100 blocks) unless told otherwise."""
     defaults: dict[str, dict[str, object]] = {"tsdf": {"block_count": 5_000}}
     config = MemoryConfig.model_validate(defaults | sections)
-    return MemoryCore(config, MEMORY_BACKENDS.build(config, text_encoder), text_encoder)
+    return MemoryCore(config, MEMORY_BACKENDS.build(config, text_encoder))
 
 
 def _survey(core: MemoryCore, frames: list[Frame]) -> None:
@@ -66,7 +66,7 @@ def centroids(frames: list[Frame]) -> dict[int, np.ndarray]:
 
 
 def _copy(core: MemoryCore, text_encoder: TextEncoder) -> MemoryCore:
-    copy = MemoryCore(core.config, MEMORY_BACKENDS.build(core.config, text_encoder), text_encoder)
+    copy = MemoryCore(core.config, MEMORY_BACKENDS.build(core.config, text_encoder))
     copy.import_state(core.export_state())
     return copy
 

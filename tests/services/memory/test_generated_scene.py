@@ -42,7 +42,7 @@ def test_categories_of_a_generated_home_are_found_at_their_instances(text_encode
     sim = SimCore(generate_scene(0), SimConfig(), seed=0)
     frames = _survey(sim)
     config = MemoryConfig()
-    core = MemoryCore(config, MEMORY_BACKENDS.build(config, text_encoder), text_encoder)
+    core = MemoryCore(config, MEMORY_BACKENDS.build(config, text_encoder))
     for i, frame in enumerate(frames):
         core.integrate(frame.rgb, frame.depth, frame.K, frame.T_map_cam, float(i), frame.truth())
     seen = observed_instances([(f.depth, f.instance_ids, f.K, f.T_map_cam) for f in frames])

@@ -107,6 +107,44 @@ def test_rotation_keeps_the_newest(tmp_path: Path) -> None:
     assert [seq for seq, _ in list_snapshots(tmp_path)] == [4, 5]
 
 
+def test_clearing_then_saving_cannot_rotate_the_last_good_snapshot_away(tmp_path: Path) -> None:
+    good = write_next_snapshot(tmp_path, _state(seed=1), keep=2)
+    for stamp in (1.0, 2.0, 3.0):  # what memory/clear and three saves once did
+        empty = _state(blocks=0, regions=0)
+        empty.stamp_s = stamp
+        write_next_snapshot(tmp_path, empty, keep=2)
+    assert [seq for seq, _ in list_snapshots(tmp_path)] == [1, 3, 4]
+    _assert_same(read_snapshot(good.path)[0], _state(seed=1))
+
+
+def test_rotation_protects_the_newest_snapshot_that_loads_not_one_that_is_corrupt(tmp_path: Path) -> None:
+    write_next_snapshot(tmp_path, _state(seed=1), keep=1)
+    second = write_next_snapshot(tmp_path, _state(seed=2), keep=5)
+    second.path.write_bytes(second.path.read_bytes()[:-10])  # corrupted on disk later
+    write_next_snapshot(tmp_path, _state(blocks=0, regions=0), keep=1)
+    assert [seq for seq, _ in list_snapshots(tmp_path)] == [1, 3]
+
+
+def test_an_unchanged_memory_is_not_written_twice(tmp_path: Path) -> None:
+    first = write_next_snapshot(tmp_path, _state(seed=1), keep=3)
+    again = write_next_snapshot(tmp_path, _state(seed=1), keep=3)
+    assert again.path == first.path and len(list_snapshots(tmp_path)) == 1
+
+
+def test_reads_refuse_fifos_links_and_oversized_files_without_blocking(tmp_path: Path) -> None:
+    good = write_snapshot(tmp_path / "good.sagemem", _state())
+    os.mkfifo(tmp_path / "pipe.sagemem")
+    os.symlink(good.path, tmp_path / "link.sagemem")
+    start = time.monotonic()
+    for name in ("pipe", "link"):
+        with pytest.raises(SnapshotError, match="is not a regular file"):
+            read_snapshot(tmp_path / f"{name}.sagemem")
+    with pytest.raises(SnapshotError, match=f"is {good.bytes} bytes; the limit is {good.bytes - 1}"):
+        read_snapshot(good.path, max_bytes=good.bytes - 1)
+    assert time.monotonic() - start < 1.0
+    assert read_snapshot(good.path, max_bytes=good.bytes)[1].sha256 == good.sha256
+
+
 def test_newest_valid_snapshot_wins_and_leftovers_are_removed(tmp_path: Path) -> None:
     write_next_snapshot(tmp_path, _state(seed=1), keep=5)
     good = write_next_snapshot(tmp_path, _state(seed=2), keep=5)

@@ -80,7 +80,7 @@ def test_block_budget_is_never_exceeded_and_the_map_does_not_grow() -> None:
         assert volume.blocks_used <= 200
     assert volume.blocks_used == 200
     assert dropped > 0
-    assert volume.hash_capacity == capacity == 200 + 64
+    assert volume.hash_capacity == capacity == 200
 
 
 def test_locate_finds_the_nearest_voxel_of_allocated_blocks() -> None:

@@ -14,6 +14,8 @@ import pytest
 import torch
 
 from sage.bench.perception import random_blip2
+from sage.common.exit_codes import ExitCode
+from sage.common.model_files import MissingModelError
 from sage.services.scorer.backend_blip2 import Blip2ScorerBackend
 from sage.services.scorer.config import Blip2Config, ScorerConfig
 from sage.services.scorer.core import SCORER_BACKENDS, ScorerCore
@@ -91,9 +93,11 @@ def test_prompt_order_is_kept(core: ScorerCore) -> None:
 def test_missing_model_folder_says_how_to_provide_weights(tmp_path: Path) -> None:
     config = ScorerConfig(backend="blip2", blip2=Blip2Config(model_path=tmp_path / "absent"))
     with pytest.raises(
-        FileNotFoundError, match=r"no such folder.*huggingface-cli download Salesforce/blip2-itm-vit-g"
-    ):
+        MissingModelError, match=r"no such folder.*`hf download Salesforce/blip2-itm-vit-g`"
+    ) as caught:
         SCORER_BACKENDS.build(config)
+    assert "\n" not in str(caught.value)
+    assert caught.value.exit_code == ExitCode.MISSING_MODEL
 
 
 def test_empty_hugging_face_cache_says_how_to_provide_weights(
@@ -102,7 +106,7 @@ def test_empty_hugging_face_cache_says_how_to_provide_weights(
     monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path))
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")
     config = ScorerConfig(backend="blip2", blip2=Blip2Config(hf_model_id="Salesforce/blip2-itm-vit-g"))
-    with pytest.raises(FileNotFoundError, match=r"set scorer\.blip2\.model_path"):
+    with pytest.raises(MissingModelError, match=r"set scorer\.blip2\.model_path"):
         SCORER_BACKENDS.build(config)
 
 

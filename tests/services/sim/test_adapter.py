@@ -136,6 +136,35 @@ def test_clock_holds_while_the_scorer_lags(stack: tuple[SimService, Transport]) 
     assert service.state == "active"
 
 
+def test_a_1e300_stamp_is_refused_and_the_clock_still_waits_for_the_scorer(
+    stack: tuple[SimService, Transport],
+) -> None:
+    service, transport = stack
+    publish = transport.publisher("scorer/similarity")
+
+    def scored(stamp_s: float) -> None:
+        header = Header(robot_id="robot0", stamp_s=stamp_s)
+        publish(
+            Similarity(
+                header=header, task_id="t", prompts=["bed"], values=[0.1], camera_pose=Pose(), frame_seq=0
+            )
+        )
+
+    assert _wait(lambda: service.core.time_s > 3.0)
+    scored(1e300)  # once kept as the stream's newest stamp: pacing was off for good
+    key = {"service": "sim", "instance": "sim-test", "key": transport.key("scorer/similarity")}
+    assert _wait(
+        lambda: (
+            service.metrics.registry.get_sample_value(
+                "sage_messages_rejected_total", key | {"reason": "invalid"}
+            )
+            == 1.0
+        )
+    )
+    scored(0.5)
+    assert _wait(lambda: service.health_detail()["clock_held_by"] == ["scorer/similarity"])
+
+
 def test_pacing_lead_must_span_two_frames() -> None:
     with pytest.raises(ValueError, match="at least two frame periods"):
         SimServiceConfig.model_validate({"pacing": {"max_lead_s": 0.1}, "sim": {"camera": {"rate_hz": 10.0}}})

@@ -91,6 +91,44 @@ def test_overhangs_above_the_base_do_not_collide(room_scene, make_box) -> None:
     assert gt.footprint_mask([1])[gt.grid.to_cell(3.0, 2.0)]
 
 
+def test_floor_coverings_are_driven_over_but_stay_instances(room_scene, make_box) -> None:
+    """A rug (by category, however thick) and a 2 cm mat of unknown category (below the ground
+    clearance) are no obstacles; a ceiling light entirely above the body does not collide either."""
+    rug = make_box(1, 3.0, 2.0, (2.0, 1.5, 0.06), category="rug")
+    mat = make_box(2, 1.0, 1.0, (0.6, 0.4, 0.02), category="object")
+    light = make_box(3, 3.0, 2.0, (0.5, 0.5, 0.2), category="ceiling light", z=2.2)
+    gt = _gt(room_scene(objects=[rug, mat, light]))
+    assert not gt.obstacles[gt.grid.to_cell(3.0, 2.0)] and not gt.obstacles[gt.grid.to_cell(1.0, 1.0)]
+    assert not gt.collides(3.0, 2.0) and not gt.collides(1.0, 1.0)
+    assert gt.navigable[gt.grid.to_cell(3.0, 2.0)] and gt.navigable[gt.grid.to_cell(1.0, 1.0)]
+    # still instances, still targets: the success region surrounds (and covers) the rug
+    assert [i.id for i in gt.instances_of("rug")] == [1]
+    assert gt.success_mask([1])[gt.grid.to_cell(3.0, 2.0)]
+    # without the category rule the 6 cm rug would be an obstacle, the 2 cm mat still would not
+    strict = GroundTruth(
+        room_scene(objects=[rug, mat]), GroundTruthConfig(walkable_categories=()), BaseConfig()
+    )
+    assert strict.collides(3.0, 2.0) and not strict.collides(1.0, 1.0)
+
+
+def test_a_rug_is_seen_by_the_camera_and_missed_by_the_lidar_and_the_map(room_scene, make_box) -> None:
+    from sage.common.geometry.grid import OCCUPIED
+    from sage.services.sim.config import SimConfig
+    from sage.services.sim.core import SimCore
+
+    sim = SimCore(
+        room_scene(objects=[make_box(1, 3.0, 2.0, (2.0, 1.5, 0.012), category="rug")]), SimConfig(), 0
+    )
+    sim.reset((1.2, 2.0, 0.0))
+    # the camera looks along +x, 0.88 m up: the rug fills the floor ahead
+    assert sim.visible_pixels([1])[1] > 1000
+    sim.update_map()
+    assert not (sim.mapper.occupancy() == OCCUPIED)[sim.ground_truth.grid.to_cell(3.0, 2.0)]
+    # the scan plane (0.25 m) passes over it: the beam ahead ends at the far wall, not the rug
+    ahead = int(np.argmin(np.abs(sim.lidar.angles)))
+    assert sim.lidar.scan((1.2, 2.0, 0.0))[ahead] > 3.0
+
+
 def test_mesh_objects_have_footprints(room_scene) -> None:
     # a tetrahedron standing on its base: the footprint is a triangle inside its 1 x 1 m box
     mesh = MeshData(

@@ -133,7 +133,8 @@ def test_trifans_tristrips_and_polygons() -> None:
         (
             '<COLLADA><library_geometries><geometry id="g"><mesh><triangles><input semantic="VERTEX" source="#nope" offset="0"/>'
             "<p>0 1 2</p></triangles></mesh></geometry></library_geometries></COLLADA>",
-            "position source '#nope' that does not exist",
+            r"<library_geometries/geometry\[g\]/mesh/triangles/input> \(line 1, column 64\): names a position "
+            "source '#nope' that this <mesh> lacks",
         ),
     ],
 )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from sage.scenes.categories import CATEGORIES
@@ -55,6 +56,64 @@ def test_name_words(name: str, words: list[str]) -> None:
 )
 def test_word_table(name: str, category: str | None) -> None:
     assert table_label(name_words(name)) == category
+
+
+@pytest.mark.parametrize(
+    ("name", "category", "reason"),
+    [
+        # a picture whatever furniture word precedes it (these became desks)
+        ("DeskPortrait_03", "picture", "head noun 'portrait' (modifiers: desk) -> picture"),
+        ("Desk_Photo_Frame", "picture", "head noun 'photo frame' (modifiers: desk) -> picture"),
+        ("TablePictureFrame", "picture", "head noun 'picture frame' (modifiers: table) -> picture"),
+        # a rack of what precedes it
+        ("ShoeRack_01", "shoe rack", "head noun 'shoe rack' -> shoe rack"),
+        ("WineRack", "rack", "head noun 'rack' (modifiers: wine) -> rack"),
+        ("CoatRackOak", "coat rack", "head noun 'coat rack' -> coat rack"),
+        # a cooking bench is a kitchen counter, tableware is not a table
+        ("CookingBench", "counter", "head noun 'cooking bench' -> counter"),
+        ("Tableware_Set", "tableware", "head noun 'tableware' -> tableware"),
+        # the head noun beats a structure word before it
+        ("WindowCurtain", "curtain", "head noun 'curtain' (modifiers: window) -> curtain"),
+        ("FloorCarpet_2", "rug", "head noun 'carpet' (modifiers: floor) -> rug"),
+        ("CeilingLamp", "ceiling light", "head noun 'ceiling lamp' -> ceiling light"),
+        ("bed_frame", "bed", "head noun 'bed frame' -> bed"),
+        ("microwave_oven", "microwave", "head noun 'microwave oven' -> microwave"),
+        ("kitchen_wall_3", "structure", "head noun 'wall' (modifiers: kitchen) -> structure"),
+    ],
+)
+def test_compound_names_take_their_head_noun(
+    labeler: CategoryLabeler, name: str, category: str, reason: str
+) -> None:
+    label = labeler.label([name])
+    assert (label.category or label.kind) == category
+    assert label.method == "table"
+    assert label.reason == f"word table: {reason} in {name!r}"
+
+
+def test_an_embedding_needs_a_margin_over_the_second_category() -> None:
+    class TwoNear(FakeEncoder):
+        """'lounger' at 0.70 to armchair and 0.68 to sofa; 'settee' at 0.75 and 0.40."""
+
+        def _vector(self, text: str) -> np.ndarray:
+            pairs = {"lounger": (0.70, 0.68), "recamier": (0.75, 0.40)}
+            if text not in pairs:
+                return super()._vector(text)
+            v = np.zeros(384, dtype=np.float32)
+            a, s = pairs[text]
+            v[self.axis["armchair"]], v[self.axis["sofa"]] = a, s
+            v[383] = np.sqrt(1.0 - a * a - s * s)
+            return v
+
+    labeler = CategoryLabeler(list(CATEGORIES), TwoNear(list(CATEGORIES)), 0.6, similarity_margin=0.05)
+    ambiguous = labeler.label(["lounger"])
+    assert (ambiguous.category, ambiguous.method) == (UNKNOWN_CATEGORY, "unknown")
+    assert ambiguous.reason == (
+        "no table word; embedding 'lounger' nearest armchair 0.70, next sofa 0.68: margin 0.02 under 0.05, "
+        "ambiguous"
+    )
+    clear = labeler.label(["recamier"])
+    assert (clear.category, clear.method) == ("armchair", "embedding")
+    assert clear.reason == "embedding 'recamier' nearest armchair 0.75, next sofa 0.40 (margin 0.35)"
 
 
 def test_structure_names() -> None:
@@ -136,7 +195,8 @@ def test_real_text_encoder_labels_names_the_table_does_not_know() -> None:
     from sage.common.text_encoder import shared_text_encoder
 
     labeler = CategoryLabeler(list(CATEGORIES), shared_text_encoder(), ImportConfig().similarity_floor)
-    mattress = labeler.label(["mattress_queen"])
-    assert (mattress.category, mattress.method) == ("bed", "embedding") and mattress.similarity is not None
+    sofabed = labeler.label(["sofabed_queen"])
+    assert (sofabed.category, sofabed.method) == ("sofa", "embedding") and sofabed.similarity is not None
+    assert "next armchair" in sofabed.reason and "margin" in sofabed.reason
     assert labeler.label(["jersey_barrier"]).category == UNKNOWN_CATEGORY
     assert labeler.label(["unit_box"]).category == UNKNOWN_CATEGORY

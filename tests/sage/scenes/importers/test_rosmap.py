@@ -13,7 +13,15 @@ from sage.scenes.importers.files import read_map
 from sage.scenes.importers.labels import CategoryLabeler
 from sage.scenes.importers.layout import Layout, LayoutObject, layout_objects, parse_layout
 from sage.scenes.importers.problems import ProblemLog
-from sage.scenes.importers.rosmap import FREE, OCCUPIED, UNKNOWN, MapMetadata, map_occupancy, map_scene
+from sage.scenes.importers.rosmap import (
+    FREE,
+    OCCUPIED,
+    UNKNOWN,
+    MapMetadata,
+    map_occupancy,
+    map_scene,
+    unknown_grey_warning,
+)
 
 META = MapMetadata(
     image="m.pgm", resolution=0.1, origin=(-1.0, -2.0, 0.0), occupied_thresh=0.65, free_thresh=0.196
@@ -150,3 +158,43 @@ def test_read_map_from_yaml_and_pgm(tmp_path: Path) -> None:
 
 def test_layout_defaults() -> None:
     assert Layout().objects == [] and LayoutObject(category="bed", x=0, y=0).size is None
+
+
+def test_unknown_cells_may_stay_unknown_neither_wall_nor_floor() -> None:
+    from sage.services.sim.config import BaseConfig, GroundTruthConfig
+    from sage.services.sim.ground_truth import GroundTruth
+
+    occupancy = np.full((10, 12), UNKNOWN, dtype=np.int8)
+    occupancy[2:8, 2:9] = FREE
+    occupancy[2:8, 9] = OCCUPIED
+    out = map_scene(occupancy, META, ImportConfig(unknown_cells="unknown"), "plan")
+    assert len(out.scene.walls) == 1
+    # the floor is the free cells' rectangle: (2, 8) x (2, 9) cells of 0.1 m from (-1, -2)
+    (room,) = out.scene.rooms
+    np.testing.assert_allclose(room.polygon_xy, [(-0.8, -1.8), (-0.1, -1.8), (-0.1, -1.2), (-0.8, -1.2)])
+    truth = GroundTruth(out.scene, GroundTruthConfig(resolution_m=0.05), BaseConfig(radius_m=0.05))
+    assert not truth.collides(-0.45, -1.5)  # inside the free cells
+    assert truth.collides(-0.9, -1.9)  # an unknown cell: no wall there, but no floor either
+
+
+@pytest.mark.parametrize(
+    ("yaml_thresholds", "key", "reading"),
+    [
+        ({"free_thresh": 0.25}, "free_thresh", "free_thresh 0.25 reads as free (p = 0.196 < 0.25)"),
+        ({"negate": 1}, "occupied_thresh", "occupied_thresh 0.65 reads as occupied (p = 0.804 > 0.65)"),
+        ({"mode": "scale"}, "mode", "scale mode reads as free"),
+    ],
+)
+def test_thresholds_that_swallow_the_unknown_grey_are_warned_about(
+    yaml_thresholds: dict[str, object], key: str, reading: str
+) -> None:
+    value = np.full((20, 10), 254, dtype=np.uint8)
+    value[:, 5:] = 205  # map_saver's unknown grey: 100 of 200 pixels, 1 m² at 0.1 m
+    meta = META.model_copy(update=yaml_thresholds)
+    warning = unknown_grey_warning(value, None, meta)
+    assert warning is not None
+    assert warning[0] == key
+    assert warning[1].startswith("100 pixels (1.0 m²) hold map_saver's unknown grey 205, which " + reading)
+    assert unknown_grey_warning(value, None, META) is None  # the defaults read it as unknown
+    value[:, 5:] = 254
+    assert unknown_grey_warning(value, None, meta) is None  # no grey, nothing to warn about
