@@ -73,6 +73,16 @@ x-detector-env: &detector-env
   SAGE_DETECTOR__METRICS_PORT: "9100"
   SAGE_DETECTOR__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
 
+# The models of the gpu profile, shared by its services and by models-check, which checks them first.
+x-scorer-gpu-models: &scorer-gpu-models
+  SAGE_SCORER__BACKEND: blip2
+  SAGE_SCORER__BLIP2__MODEL_PATH: /models/blip2-itm-vit-g
+
+x-detector-gpu-models: &detector-gpu-models
+  SAGE_DETECTOR__BACKEND: yoloe
+  SAGE_DETECTOR__YOLOE__WEIGHTS_PATH: /models/yoloe-11s-seg.pt
+  SAGE_DETECTOR__YOLOE__TEXT_EMBEDDINGS_PATH: /models/yoloe-11s-prompts.npz
+
 x-memory-env: &memory-env
   SAGE_MEMORY__ZENOH__MODE: client
   SAGE_MEMORY__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
@@ -144,15 +154,27 @@ services:
   # -- profile gpu: the real models on an NVIDIA GPU ------------------------------------------------
   # Each joins the network under the plain service name as well, so Prometheus (and anyone else) finds
   # it as `scorer`, `detector` or `memory` whichever profile runs.
+  # models-check runs `sage models check` on the gpu profile's model config first: without ./models it
+  # exits 5 with one line per missing model and the command that gets it, and the heavy services below
+  # are not started at all (instead of restarting a failing scorer forever).
+  models-check:
+    <<: *sage-cuda
+    profiles: [gpu]
+    restart: "no"
+    command: ["models", "check", "--configured"]
+    environment:
+      <<: [*scorer-gpu-models, *detector-gpu-models]
+
   scorer-gpu:
     <<: *sage-cuda
     profiles: [gpu]
     command: ["run", "scorer"]
+    depends_on: &after-models-check
+      zenoh: { condition: service_healthy }
+      models-check: { condition: service_completed_successfully }
     environment:
-      <<: *scorer-env
-      SAGE_SCORER__BACKEND: blip2
+      <<: [*scorer-env, *scorer-gpu-models]
       SAGE_SCORER__DEVICE: cuda
-      SAGE_SCORER__BLIP2__MODEL_PATH: /models/blip2-itm-vit-g
     networks: { default: { aliases: [scorer] } }
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "scorer"] }
 
@@ -160,12 +182,10 @@ services:
     <<: *sage-cuda
     profiles: [gpu]
     command: ["run", "detector"]
+    depends_on: *after-models-check
     environment:
-      <<: *detector-env
-      SAGE_DETECTOR__BACKEND: yoloe
+      <<: [*detector-env, *detector-gpu-models]
       SAGE_DETECTOR__DEVICE: cuda
-      SAGE_DETECTOR__YOLOE__WEIGHTS_PATH: /models/yoloe-11s-seg.pt
-      SAGE_DETECTOR__YOLOE__TEXT_EMBEDDINGS_PATH: /models/yoloe-11s-prompts.npz
     networks: { default: { aliases: [detector] } }
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "detector"] }
 

@@ -14,6 +14,13 @@ from pathlib import Path
 
 from sage.common.exit_codes import ExitCode
 
+YOLOE_WEIGHTS = "yoloe-11s-seg.pt"
+"""The YOLO-E checkpoint the hints name (any YOLO-E segmentation checkpoint works)."""
+FASTSAM_WEIGHTS = "FastSAM-s.pt"
+"""The FastSAM checkpoint the hints name (FastSAM-x.pt is the larger variant)."""
+MOBILECLIP_TEXT_MODEL = "mobileclip_blt.ts"
+"""The MobileCLIP text model YOLO-E's text prompts go through."""
+
 
 class MissingModelError(FileNotFoundError):
     """A model, checkpoint or weight file a backend needs is not on this machine (or is not a model)."""
@@ -48,6 +55,6 @@ def hf_download_hint(model_id: str) -> str:
 def ultralytics_download_hint(weights: str) -> str:
     """How to get an ultralytics checkpoint (they are release assets, not Hugging Face models)."""
     return (
-        f"on a machine with internet run `yolo predict model={weights}` once (or download {weights} from "
-        "https://github.com/ultralytics/assets/releases) and copy the file here"
+        f"on a machine with internet download {weights} (`yolo predict model={weights}` fetches it, or take it "
+        "from https://github.com/ultralytics/assets/releases) and copy the file here"
     )

@@ -88,6 +88,13 @@ COMMANDS: dict[str, Command] = {
         "nodes and trajectory as pictures.",
     ),
     "ping": Command("list live services and their loop rates", ("sage.commands.ping",)),
+    "models": Command(
+        "the real backends' models: list, check, YOLO-E prompt embeddings",
+        ("sage.commands.models",),
+        "What the real backends (BLIP-2 scorer, YOLO-E detector, FastSAM+CLIP memory) need, where they "
+        "look, and whether it is there; nothing is downloaded.",
+    ),
+    "check": Command("check the stack: reliability under attack and faults", ("sage.commands.check",)),
     "bench": Command("run a benchmark", ("sage.commands.bench",), "Run a benchmark; medians and ratios."),
     "sim": Command(
         "the built-in simulator: generate, draw and import scenes",

@@ -23,6 +23,7 @@ from sage.common.scene import MeshData, Scene, save_scene
 from sage.common.schemas import Empty, ImageSet, PoseStamped, SearchRequest, SearchStatus
 from sage.common.transport import Transport, free_tcp_port, open_session
 from sage.evaluation.judge import QueryJudgement, judge
+from sage.evaluation.targets import TargetMapping, resolve_target, target_vocabulary
 from sage.launcher import start_stack
 from sage.scenes.drawing import save_top_down
 from sage.scenes.generator import generate_scene
@@ -96,6 +97,25 @@ def pick_targets(scene: Scene, count: int) -> list[str]:
     return ordered[:count]
 
 
+def map_targets(queries: Sequence[str], scene: Scene) -> dict[str, TargetMapping]:
+    """Each target (a category or a phrase) with the categories it names, all of which the scene
+    must hold at least one of (:mod:`sage.evaluation.targets`)."""
+    from sage.common.text_encoder import shared_text_encoder
+
+    present = scene.categories()
+    vocabulary = target_vocabulary(present)
+    mappings = {}
+    for query in dict.fromkeys(queries):
+        mapping = resolve_target(query, vocabulary, shared_text_encoder)
+        if not set(mapping.categories) & set(present):
+            raise ValueError(
+                f"scene {scene.name} has no {' or '.join(mapping.categories)} (for {query!r}); "
+                f"it has {', '.join(present)}"
+            )
+        mappings[query] = mapping
+    return mappings
+
+
 class _PoseRecorder:
     def __init__(self) -> None:
         self.lock = threading.Lock()
@@ -132,15 +152,13 @@ def run_demo(
     else:
         scene, meshes = load_scene_dir(scene_dir)
     queries = list(targets) if targets else pick_targets(scene, num_queries)
-    missing = [t for t in queries if t not in scene.categories()]
-    if missing:
-        raise ValueError(
-            f"scene {scene.name} has no {', '.join(missing)}; it has {', '.join(scene.categories())}"
-        )
+    mappings = map_targets(queries, scene)
     print_fn(
         f"scene {scene.name}: {scene.kind}, {len(scene.rooms)} rooms, {scene.area_m2:.0f} m2, "
         f"{len(scene.objects)} objects; searching for {', '.join(queries)}"
     )
+    for mapping in mappings.values():
+        print_fn(f"  target {mapping.describe()}")
     router = f"tcp/127.0.0.1:{free_tcp_port()}"
     env = {"SAGE_SIM__SCENE_DIR": str(scene_dir), "SAGE_SIM__SEED": str(seed), **time_scale_env(time_scale)}
     group = start_stack(SERVICES, router, log_dir=out_dir / "logs", extra_env=env)
@@ -167,7 +185,7 @@ def run_demo(
             fx, fy, _ = result.final_pose.position
             verdict = judge(
                 ground_truth,
-                prompt,
+                mappings[prompt],
                 prompt,
                 result.outcome,
                 result.reason,
@@ -185,7 +203,12 @@ def run_demo(
                 transport, out_dir / "views" / f"{len(report.queries) + 1}-{prompt.replace(' ', '_')}"
             )
             report.queries.append(
-                {"prompt": prompt, "task_id": result.task_id, "judgement": verdict.to_json()}
+                {
+                    "prompt": prompt,
+                    "task_id": result.task_id,
+                    "target_mapping": mappings[prompt].to_json(),
+                    "judgement": verdict.to_json(),
+                }
             )
         trajectory = [(x, y) for x, y, _ in poses.poses]
         save_top_down(scene, out_dir / "trajectory.png", trajectory, meshes or None)

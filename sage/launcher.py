@@ -26,6 +26,7 @@ from pathlib import Path
 
 import yaml
 
+from sage.access_control import Credentials, router_config
 from sage.common.config import load_config
 from sage.services.coordinator.config import CoordinatorServiceConfig
 from sage.shared_quantities import check_shared_quantities
@@ -161,18 +162,23 @@ def start_stack(
     log_dir: Path | None = None,
     extra_env: dict[str, str] | None = None,
     snapshot_dir: Path | None = None,
+    credentials: Credentials | None = None,
 ) -> ProcessGroup:
     """Start the router, then each service; returns the group (call ``stop`` on it).
 
     Before anything starts, the quantities that simulator and coordinator both configure must agree
     (:mod:`sage.shared_quantities`), read from the configs the two processes will load. With
     ``snapshot_dir``, the memory keeps its snapshots there unless its config or environment names a
-    folder itself.
+    folder itself. With ``credentials`` (:mod:`sage.access_control`), the router asks every link for a
+    user and password and enforces the stack's ACL, and each service logs in as itself.
     """
     files = {name: config_file(config_dir, name) for name in services}
     envs = {name: service_env(router, robot_id, name, extra_env) for name in services}
     if "memory" in services and snapshot_dir is not None:
         default_snapshot_dir(envs["memory"], files["memory"], snapshot_dir)
+    if credentials is not None:
+        for name in services:
+            envs[name].update(credentials.env(name, f"SAGE_{name.upper()}__"))
     if "sim" in services and "coordinator" in services:
         check_stack_configs(files, envs)
     group = ProcessGroup()
@@ -181,6 +187,9 @@ def start_stack(
     env = dict(os.environ)
     env["SAGE_ROUTER__ZENOH__LISTEN"] = f'["{router}"]'
     env["SAGE_ROUTER__ROBOT_ID"] = robot_id
+    if credentials is not None:
+        config = router_config([router], credentials, credentials.folder / "router.json5")
+        env["SAGE_ROUTER__ZENOH__CONFIG_FILE"] = str(config)
     group.start("router", ["router"], env, log_dir)
     wait_for_endpoint(router, group)
     for name in services:

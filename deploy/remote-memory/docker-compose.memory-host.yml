@@ -19,6 +19,8 @@ x-memory: &memory
   command: ["run", "memory"]
   environment: &memory-env
     SAGE_MEMORY__ZENOH__CONFIG_FILE: /etc/sage/tls/zenoh-memory.json5
+    SAGE_MEMORY__ZENOH__USER: ${SAGE_MEMORY_USER:-sage-memory}  # make-certs.sh -u
+    SAGE_MEMORY__ZENOH__PASSWORD_FILE: /etc/sage/tls/memory.password
     SAGE_MEMORY__ZENOH__MODE: client
     SAGE_MEMORY__INPUT: compressed
     SAGE_MEMORY__ZENOH__SHARED_MEMORY: "false"

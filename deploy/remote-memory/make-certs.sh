@@ -17,12 +17,16 @@
 #   -u USER   Zenoh user of the memory host (default sage-memory)
 #   -p PORT   the gateway's TLS port (default 7448)
 #   -d DAYS   certificate lifetime (default 365)
+#   -k DIR    keep the CA's private key in DIR (outside the output folder, mode 600); without -k it is
+#             destroyed once the gateway's certificate is signed, so no copy lies beside the secrets
 #   -f        overwrite an existing output
 #
 # Writes (keys and secrets mode 600):
-#   DIR/ca/ca.pem, ca.key            the test CA; keep ca.key on neither machine
+#   DIR/ca/ca.pem                    the test CA's certificate (its key: see -k)
 #   DIR/robot/                       for the robot: gateway.pem, gateway.key, users.txt, zenoh-gateway.json5
-#   DIR/memory-host/                 for the memory host: ca.pem, zenoh-memory.json5 (holds the password)
+#                                    (with the memory identity's ACL, gateway-acl.json)
+#   DIR/memory-host/                 for the memory host: ca.pem, zenoh-memory.json5 (no secret in it),
+#                                    memory.password (SAGE_MEMORY__ZENOH__PASSWORD_FILE)
 set -euo pipefail
 
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -33,9 +37,10 @@ user="sage-memory"
 port=7448
 days=365
 force=0
+ca_key_dir=""
 
-usage() { sed -n '2,26p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
-while getopts "o:m:Hu:p:d:fh" opt; do
+usage() { sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
+while getopts "o:m:Hu:p:d:k:fh" opt; do
   case "$opt" in
     o) out="$OPTARG" ;;
     m) mount_dir="$OPTARG" ;;
@@ -43,6 +48,7 @@ while getopts "o:m:Hu:p:d:fh" opt; do
     u) user="$OPTARG" ;;
     p) port="$OPTARG" ;;
     d) days="$OPTARG" ;;
+    k) ca_key_dir="$OPTARG" ;;
     f) force=1 ;;
     h) usage 0 ;;
     *) usage 2 ;;
@@ -54,7 +60,7 @@ command -v openssl >/dev/null || { echo "make-certs.sh: openssl is missing (apt-
 [[ "$user" =~ ^[A-Za-z0-9_.-]+$ ]] || { echo "make-certs.sh: user must be letters, digits, _ . -" >&2; exit 2; }
 [[ "$port" =~ ^[0-9]+$ ]] && [ "$port" -ge 1 ] && [ "$port" -le 65535 ] \
   || { echo "make-certs.sh: -p needs a port number, got $port" >&2; exit 2; }
-if [ -e "$out/ca/ca.key" ] && [ "$force" = 0 ]; then
+if [ -e "$out/ca/ca.pem" ] && [ "$force" = 0 ]; then
   echo "make-certs.sh: $out already holds credentials; -f replaces them" >&2
   exit 1
 fi
@@ -62,6 +68,14 @@ fi
 umask 077
 mkdir -p "$out/ca" "$out/robot" "$out/memory-host"
 out="$(cd "$out" && pwd)"
+if [ -n "$ca_key_dir" ]; then
+  mkdir -p "$ca_key_dir"
+  ca_key_dir="$(cd "$ca_key_dir" && pwd)"
+  case "$ca_key_dir/" in
+    "$out"/*) echo "make-certs.sh: -k must name a folder outside $out" >&2; exit 2 ;;
+  esac
+fi
+ca_key="$(mktemp)"
 
 # subjectAltName: IP for addresses (IPv4 or IPv6), DNS for names.
 san=""
@@ -74,25 +88,29 @@ gateway_host="$1"
 
 ec=(-newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes)
 openssl req -x509 "${ec[@]}" -days "$days" -subj "/CN=SAGE test CA" \
-  -keyout "$out/ca/ca.key" -out "$out/ca/ca.pem" \
+  -keyout "$ca_key" -out "$out/ca/ca.pem" \
   -addext "basicConstraints=critical,CA:TRUE" -addext "keyUsage=critical,keyCertSign,cRLSign" 2>/dev/null
 
 extfile="$(mktemp)"
 csr="$(mktemp)"
-trap 'rm -f "$extfile" "$csr"' EXIT
+trap 'rm -f "$extfile" "$csr" "$ca_key"' EXIT
 printf '%s\n' "subjectAltName=$san" "basicConstraints=critical,CA:FALSE" \
   "keyUsage=critical,digitalSignature,keyEncipherment" "extendedKeyUsage=serverAuth" > "$extfile"
 openssl req -new "${ec[@]}" -subj "/CN=$1" -keyout "$out/robot/gateway.key" -out "$csr" 2>/dev/null
-openssl x509 -req -in "$csr" -CA "$out/ca/ca.pem" -CAkey "$out/ca/ca.key" -set_serial "0x$(openssl rand -hex 16)" \
+openssl x509 -req -in "$csr" -CA "$out/ca/ca.pem" -CAkey "$ca_key" -set_serial "0x$(openssl rand -hex 16)" \
   -days "$days" -extfile "$extfile" -out "$out/robot/gateway.pem" 2>/dev/null
 cp "$out/ca/ca.pem" "$out/memory-host/ca.pem"
 
+[ -z "$ca_key_dir" ] || cp "$ca_key" "$ca_key_dir/ca.key"
+
 password="$(openssl rand -hex 24)"
 printf '%s:%s\n' "$user" "$password" > "$out/robot/users.txt"
+printf '%s\n' "$password" > "$out/memory-host/memory.password"
+acl="$(sed "s|@USER@|$user|g" "$here/gateway-acl.json")"
 
 render() {  # template, output, folder the output's process sees
   sed -e "s|@TLS_DIR@|$3|g" -e "s|@GATEWAY_HOST@|$gateway_host|g" -e "s|@GATEWAY_PORT@|$port|g" \
-      -e "s|@USER@|$user|g" -e "s|@PASSWORD@|$password|g" "$1" > "$2"
+      -e "s|^  access_control: .*@ACL@.*$|  access_control: $acl,|" "$1" > "$2"
 }
 if [ "$host_paths" = 1 ]; then robot_dir="$out/robot"; memory_dir="$out/memory-host"
 else robot_dir="$mount_dir"; memory_dir="$mount_dir"; fi
@@ -100,4 +118,5 @@ render "$here/zenoh-gateway.json5" "$out/robot/zenoh-gateway.json5" "$robot_dir"
 render "$here/zenoh-memory.json5" "$out/memory-host/zenoh-memory.json5" "$memory_dir"
 chmod 644 "$out/ca/ca.pem" "$out/memory-host/ca.pem" "$out/robot/gateway.pem" "$out/robot/zenoh-gateway.json5"
 
-echo "make-certs.sh: wrote $out/{ca,robot,memory-host} for gateway tls/$gateway_host:$port (SAN $san)"
+if [ -n "$ca_key_dir" ]; then kept="the CA key is in $ca_key_dir/ca.key"; else kept="the CA key is destroyed (-k keeps it)"; fi
+echo "make-certs.sh: wrote $out/{ca,robot,memory-host} for gateway tls/$gateway_host:$port (SAN $san); $kept"

@@ -14,10 +14,17 @@ figure (Open3D's integration may use several threads, which CPU time adds up).
 * **frame compression**: bytes per 320x240 and 640x480 simulator frame for each codec pair of
   :mod:`sage.common.frame_compression` (for a memory on another machine), with encode and
   decode times. Rendered frames are flat-shaded and compress far better than camera images do.
-* **bytes per block**: what one allocated block costs (TSDF 8 B per voxel, key, semantic slots), the
-  estimate ``stats().bytes_held`` divided by the blocks allocated (it includes the reserved budget
-  and the integration headroom), and the resident memory the process gained while building the map,
-  against the thesis's 6122 MB for 191,941 allocated blocks (section 5.5).
+* **bytes per block**: what one allocated block costs (int16 TSDF and uint16 weight, 4 B per voxel; the
+  key; the semantic slots), ``stats().bytes_held`` divided by the blocks allocated (blocks in use,
+  the regions and the keyframe poses), and the resident memory the process gained while building the
+  map (it includes the block budget reserved at start), against the thesis's 6122 MB for 191,941
+  allocated blocks (section 5.5).
+
+``--backend NAME`` with a real backend (``fastsam_clip``) times instead, per keyframe at 320x240 and
+640x480 on the CPU, the segmenter's masks, segment + embed (the whole backend) and the whole
+integration (backend, TSDF fusion, association, label votes), with the real model shapes and random
+weights: the timings hold, the segments do not (random weights propose few, arbitrary masks, and the
+embedding cost grows with the number of segments, so ``segments_median`` is reported alongside).
 """
 
 from __future__ import annotations
@@ -72,8 +79,8 @@ def random_fastsam(path: Path, shape: Literal["tiny", "real"]) -> Path:
     from ultralytics.nn.tasks import SegmentationModel
 
     yaml_name = "yolov8s-seg.yaml" if shape == "real" else "yolov8n-seg.yaml"
-    holder = YOLO(yaml_name)
-    model = SegmentationModel(yaml_name, nc=1, verbose=False)
+    holder: Any = YOLO(yaml_name)
+    model: Any = SegmentationModel(yaml_name, nc=1, verbose=False)
     model.task, model.args = "segment", holder.model.args
     holder.model = model
     holder.save(path)
@@ -121,6 +128,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="allocated blocks of the query maps",
     )
     parser.add_argument("--scene-seed", type=int, default=0, help="generated home for the integration timing")
+    parser.add_argument(
+        "--backend",
+        choices=MEMORY_BACKENDS.names(),
+        default="sim",
+        help="memory embedding backend; a real one runs its real model shapes with random weights on the "
+        "CPU and times segment + embed + integrate per keyframe (default: sim, the whole benchmark)",
+    )
 
 
 def _median_ms(samples: list[float]) -> float:
@@ -279,19 +293,119 @@ def _query(blocks: int, queries: int) -> dict[str, Any]:
     }
 
 
+def random_real_models(backend: str, folder: Path) -> dict[str, Any]:
+    """The ``MemoryConfig`` section of a real backend with random weights of its real shapes in ``folder``."""
+    if backend != "fastsam_clip":
+        raise ValueError(f"no random models for memory backend {backend!r}")
+    (folder / "clip").mkdir()
+    return {
+        "segmenter_path": str(random_fastsam(folder / "fastsam-s.pt", "real")),
+        "clip_model_path": str(random_clip(folder / "clip", "real")),
+        "torch_device": "cpu",
+        "conf_threshold": 0.001,  # random weights score about 0.01: let their masks through
+    }
+
+
+def _real_keyframes(
+    backend_name: str, models: dict[str, Any], scene_seed: int, width: int, height: int, frames: int
+) -> dict[str, Any]:
+    """Per keyframe: the segmenter's masks, segment + embed (the backend), and the whole integration."""
+    from sage.scenes.generator import generate_scene
+    from sage.services.sim.config import CameraConfig, SimConfig
+    from sage.services.sim.core import SimCore
+
+    sim = SimCore(
+        generate_scene(scene_seed), SimConfig(camera=CameraConfig(width_px=width, height_px=height)), seed=1
+    )
+    config = MemoryConfig.model_validate(
+        {
+            "backend": backend_name,
+            backend_name: models | {"imgsz_px": width},
+            "tsdf": {"block_count": 100_000},
+            "keyframe": {"translation_m": 0.0, "rotation_deg": 0.0},
+        }
+    )
+    backend: Any = MEMORY_BACKENDS.build(config, _RandomText())
+    core = MemoryCore(config, backend)
+    observations = []
+    for _ in range(frames + 1):
+        sim.reset()
+        observations.append(sim.render_rgbd())
+    warm = observations[0]
+    core.integrate(warm.rgb, warm.depth, warm.K, warm.T_map_cam, 0.0)
+    masks, embed, fusion, total, cpu, segments = [], [], [], [], [], []
+    for i, obs in enumerate(observations[1:], start=1):
+        start = time.perf_counter()
+        backend.masks(obs.rgb)
+        masked = time.perf_counter()
+        count = backend.segment(obs.rgb, obs.depth, obs.K, None).count
+        segmented = time.perf_counter()
+        start_cpu = time.process_time()
+        core.integrate(obs.rgb, obs.depth, obs.K, obs.T_map_cam, float(i))
+        done = time.perf_counter()
+        cpu.append(time.process_time() - start_cpu)
+        masks.append(masked - start)
+        embed.append((segmented - masked) - (masked - start))  # segment = masks + crops + CLIP
+        fusion.append((done - segmented) - (segmented - masked))  # integrate = segment + the rest
+        total.append(done - segmented)
+        segments.append(count)
+    stats = core.stats()
+    return {
+        "segmenter_imgsz_px": width,
+        "segments_median": statistics.median(segments),
+        "masks_median_ms": _median_ms(masks),
+        "embed_median_ms": _median_ms(embed),
+        "embed_per_segment_median_ms": _median_ms(
+            [e / max(n, 1) for e, n in zip(embed, segments, strict=True)]
+        ),
+        "fusion_median_ms": _median_ms(fusion),
+        "integrate_median_ms": _median_ms(total),
+        "integrate_median_cpu_ms": _median_ms(cpu),
+        "keyframes_per_s": round(1000.0 / _median_ms(total), 2),
+        "blocks": stats.blocks_used,
+        "bytes_per_block": stats.bytes_per_block,
+    }
+
+
+def _run_real_backend(args: argparse.Namespace, machine: dict[str, Any]) -> dict[str, Any]:
+    import contextlib
+    import sys
+    import tempfile
+
+    import torch
+
+    results: dict[str, Any] = {
+        "machine": machine | {"torch_threads": torch.get_num_threads()},
+        "backend": args.backend,
+        "weights": "random, real shapes (FastSAM-s: YOLOv8s-seg one class; CLIP ViT-B/32): timings only, "
+        "no recognition",
+    }
+    # ultralytics prints its settings banner and notices on stdout, which must stay pure JSON
+    with tempfile.TemporaryDirectory() as folder, contextlib.redirect_stdout(sys.stderr):
+        os.environ.setdefault("YOLO_CONFIG_DIR", folder)
+        torch.manual_seed(0)
+        models = random_real_models(args.backend, Path(folder))
+        for width, height in ((320, 240), (640, 480)):
+            results[f"keyframe_{width}x{height}"] = _real_keyframes(
+                args.backend, models, args.scene_seed, width, height, args.frames
+            )
+    return results
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     import open3d as o3d
 
-    results: dict[str, Any] = {
-        "machine": {
-            "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
-            "cpus": os.cpu_count(),
-            "cpus_usable": len(os.sched_getaffinity(0)),
-            "open3d": o3d.__version__,
-            "device": "CPU:0",
-        }
+    machine = {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "cpus_usable": len(os.sched_getaffinity(0)),
+        "open3d": o3d.__version__,
+        "device": "CPU:0",
     }
+    if args.backend != "sim":
+        return _run_real_backend(args, machine)
+    results: dict[str, Any] = {"machine": machine}
     for voxel, label in ((0.05, "voxel_0.05m"), (THESIS_VOXEL_SIZE_M, "voxel_thesis")):
         for width, height in ((320, 240), (640, 480)):
             results[f"integrate_{width}x{height}_{label}"] = _integrate(
@@ -311,6 +425,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     }
     results["targets_met"] = {
         "bytes_per_block<=thesis/10": largest["bytes_per_block"] <= thesis_per_block / 10.0,
+        "bytes_per_block<=3200": largest["bytes_per_block"] <= 3200,
         "query_ms<100_at_200k_blocks": results.get("query_200000_blocks", {}).get("median_ms", float("inf"))
         < 100.0,
     }

@@ -15,7 +15,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--scene", help="use this scene directory instead of generating one")
     parser.add_argument(
-        "--targets", nargs="*", help="categories to search for (default: picked from the scene)"
+        "--targets",
+        nargs="*",
+        help="what to search for: category names or phrases ('a television', 'something to sleep on'), "
+        "each mapped to the categories it names, mapping printed (default: picked from the scene)",
     )
     parser.add_argument("--queries", type=int, default=3, help="how many targets to pick")
     parser.add_argument(

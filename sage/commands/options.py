@@ -22,6 +22,11 @@ compose stack's `sage` container (`docker compose run --rm sage search bed`) fin
 ROBOT_VARIABLE = "SAGE_ROBOT"
 """The robot id of the client commands when no --robot is given."""
 
+USER_VARIABLE = "SAGE_ZENOH_USER"
+PASSWORD_FILE_VARIABLE = "SAGE_ZENOH_PASSWORD_FILE"
+"""The Zenoh user and password file of the client commands, for a router with access control
+(`sage up --access-control` prints them): the operator identity of sage.access_control."""
+
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Every option's default after its help (unless unset or already said); a text with line breaks of
@@ -133,6 +138,8 @@ def client_session(args: argparse.Namespace) -> ZenohConfig:
         mode=args.mode or "client",
         connect=args.connect or from_environment or [LOCAL_ROUTER],
         listen=args.listen or [],
+        user=os.environ.get(USER_VARIABLE) or None,
+        password_file=os.environ.get(PASSWORD_FILE_VARIABLE) or None,
     )
 
 

@@ -26,7 +26,7 @@ class _ServiceChoices:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("service", choices=_ServiceChoices(), help="which service")  # type: ignore[arg-type]
+    parser.add_argument("service", choices=_ServiceChoices(), help="which service")
     add_service_config_arguments(parser, set_help="override a config field, e.g. rate_hz=5")
     add_zenoh_arguments(parser, service=True)
 

@@ -9,9 +9,11 @@ progress as JSON lines before it. Ctrl-C cancels the running search on the coord
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -90,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
             result = client.run(
                 request,
                 on_status=progress.status,
-                on_started=lambda task_id, prompt=request.prompt: progress.started(task_id, prompt),
+                on_started=functools.partial(progress.started, prompt=request.prompt),
                 start_timeout_s=args.start_timeout_s,
             )
             progress.end_line()
@@ -105,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         session.close()
 
 
-def exit_code(outcomes: list[str]) -> ExitCode:
+def exit_code(outcomes: Sequence[str]) -> ExitCode:
     """0 when every target was found, else 1 (not found, timed out or cancelled by someone else)."""
     return ExitCode.OK if all(outcome == "found" for outcome in outcomes) else ExitCode.NOT_FOUND
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from sage.common.exit_codes import ExitCode
 
-from .options import LOCAL_ROUTER
+from .options import LOCAL_ROUTER, PASSWORD_FILE_VARIABLE, USER_VARIABLE
 
 DEFAULT_SERVICES = ["sim", "scorer", "detector", "memory", "coordinator"]
 
@@ -40,10 +40,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "on start (default: runs/up)",
     )
     parser.add_argument(
+        "--access-control",
+        action="store_true",
+        help="the router asks every link for a password (RUN_DIR/secrets) and enforces the stack's ACL "
+        "(sage.access_control); on whenever --router is not a loopback address",
+    )
+    parser.add_argument(
         "--no-snapshots",
         action="store_true",
         help="keep no memory snapshots (unless the memory's own config names a folder)",
     )
+
+
+def is_loopback(endpoint: str) -> bool:
+    """Whether a ``proto/host:port`` endpoint listens on loopback only."""
+    host = endpoint.split("/", 1)[-1].rpartition(":")[0].strip("[]")
+    return host in ("localhost", "::1") or host.startswith("127.")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -53,11 +65,26 @@ def run(args: argparse.Namespace) -> int:
     if log_dir:
         log_dir.mkdir(parents=True, exist_ok=True)
     config_dir = Path(args.config_dir) if args.config_dir else None
+    from sage.access_control import write_credentials
+
     snapshot_dir = None if args.no_snapshots else Path(args.run_dir) / "memory"
+    secured = args.access_control or not is_loopback(args.router)
+    credentials = write_credentials(Path(args.run_dir) / "secrets") if secured else None
     group = start_stack(
-        args.services, args.router, args.robot or "robot0", config_dir, log_dir, snapshot_dir=snapshot_dir
+        args.services,
+        args.router,
+        args.robot or "robot0",
+        config_dir,
+        log_dir,
+        snapshot_dir=snapshot_dir,
+        credentials=credentials,
     )
     print(f"started router ({args.router}) and {', '.join(args.services)}; Ctrl-C stops them all")
+    if credentials is not None:
+        print(
+            "access control on; other sage commands log in with "
+            f"{USER_VARIABLE}=operator {PASSWORD_FILE_VARIABLE}={credentials.password_file('operator')}"
+        )
     if snapshot_dir is not None and "memory" in args.services:
         print(f"memory snapshots in {snapshot_dir}/ (--no-snapshots: none)")
     if log_dir:

@@ -115,6 +115,16 @@ class EvalConfig(StrictModel):
     example_trajectories: int = Field(
         default=3, ge=0, le=50, description="top-down trajectory pictures in the report"
     )
+    targets: list[str] = Field(
+        default_factory=list,
+        max_length=200,
+        description="open-vocabulary target phrases searched instead of category names: each episode "
+        "draws its queries from the phrases naming a category its scene holds (sage.evaluation.targets)",
+    )
+    target_categories: dict[str, list[str]] = Field(
+        default_factory=dict,
+        description="explicit phrase -> categories mappings; other phrases are mapped by text embedding",
+    )
 
     @field_validator("stack")
     @classmethod

@@ -12,7 +12,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from sage.common.scene import Scene
@@ -26,6 +26,7 @@ from .episodes import EpisodeSpec
 from .judge import QueryJudgement, judge, judge_run
 from .oracle import PolicyRun, run_oracle_query
 from .probes import DetectionProbe, StageClock, install_probes, track_json
+from .targets import TargetMapping
 
 TIMING_FIELDS = ("wall_s", "cpu_s", "stages")
 """Record fields measured on the wall or CPU clock: they differ between runs; everything else repeats."""
@@ -47,6 +48,11 @@ class EpisodeTask:
     time_limit_s: float
     skip: frozenset[int]
     """Query indexes already recorded: they run again (memory carries over) but are not emitted."""
+    targets: dict[str, TargetMapping] = field(default_factory=dict)
+    """The categories each open-vocabulary query names; a query not here is a category name."""
+
+    def target(self, query: str) -> str | TargetMapping:
+        return self.targets.get(query, query)
 
     def to_json(self) -> str:
         return json.dumps(
@@ -62,6 +68,7 @@ class EpisodeTask:
                 "step_s": self.step_s,
                 "time_limit_s": self.time_limit_s,
                 "skip": sorted(self.skip),
+                "targets": [m.to_json() for m in self.targets.values()],
             }
         )
 
@@ -78,6 +85,10 @@ class EpisodeTask:
             step_s=float(data["step_s"]),
             time_limit_s=float(data["time_limit_s"]),
             skip=frozenset(int(q) for q in data["skip"]),
+            targets={
+                m["phrase"]: TargetMapping(m["phrase"], tuple(m["categories"]), m["method"], m["detail"])
+                for m in data.get("targets", [])
+            },
         )
 
 
@@ -93,8 +104,8 @@ def run_episode(task: EpisodeTask, emit: Emit) -> None:
 def _run_oracle(task: EpisodeTask, sim: SimCore, emit: Emit) -> None:
     for index, category in enumerate(task.spec.queries):
         wall, cpu = time.perf_counter(), time.process_time()
-        run = run_oracle_query(sim, category, task.time_limit_s, task.step_s)
-        verdict = judge_policy_run(sim, category, run)
+        run = run_oracle_query(sim, task.target(category), task.time_limit_s, task.step_s)
+        verdict = judge_policy_run(sim, task.target(category), run)
         if index not in task.skip:
             extra = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu, "stages": {}}
             emit(_record(task, index, verdict, run.start_pose, run.final_pose, run.trajectory, extra))
@@ -113,7 +124,7 @@ def _run_sage(task: EpisodeTask, scene: Scene, emit: Emit) -> None:
         detections.start(cores.sim.time_s)
         wall, cpu = time.perf_counter(), time.process_time()
         run = runner.run_query(category, time_limit_s=task.time_limit_s)
-        verdict = judge_run(run, category, cores.sim)
+        verdict = judge_run(run, task.target(category), cores.sim)
         if index in task.skip:
             continue
         stats = cores.memory.stats()
@@ -121,7 +132,7 @@ def _run_sage(task: EpisodeTask, scene: Scene, emit: Emit) -> None:
             "wall_s": time.perf_counter() - wall,
             "cpu_s": time.process_time() - cpu,
             "stages": clock.summary(),
-            "tracks": [track_json(t, categories, category) for t in detections.tracks()],
+            "tracks": [track_json(t, categories, verdict.categories) for t in detections.tracks()],
             "detector_frames": run.detector_frames,
             "keyframes": run.keyframes,
             "memory": {
@@ -134,11 +145,11 @@ def _run_sage(task: EpisodeTask, scene: Scene, emit: Emit) -> None:
         emit(_record(task, index, verdict, run.start_pose, run.final_pose, run.trajectory, extra))
 
 
-def judge_policy_run(sim: SimCore, category: str, run: PolicyRun) -> QueryJudgement:
+def judge_policy_run(sim: SimCore, target: str | TargetMapping, run: PolicyRun) -> QueryJudgement:
     """:func:`~sage.evaluation.judge.judge` for a query driven by a policy other than the runner."""
     return judge(
         sim,
-        category,
+        target,
         run.prompt,
         run.outcome,
         run.reason,

@@ -38,6 +38,7 @@ from .results import (
     read_run_json,
     write_run_json,
 )
+from .targets import TargetMapping, resolve_target, target_vocabulary
 
 log = logging.getLogger(__name__)
 
@@ -81,10 +82,32 @@ class SessionSummary:
 
 
 def plan(config: EvalConfig) -> list[EpisodeSpec]:
-    """Every episode of the experiment (the scenes are generated to read their categories)."""
+    """Every episode of the experiment (the scenes are generated to read their categories).
+
+    With ``targets`` the queries are phrases: a scene's pool is the phrases naming a category it holds.
+    """
     scenes = [(seed, generate_scene(seed).categories()) for seed in config.scene_seeds]
+    if config.targets:
+        mappings = target_mappings(config)
+        scenes = [
+            (seed, [p for p, m in mappings.items() if set(m.categories) & set(present)])
+            for seed, present in scenes
+        ]
     arms = [a.name for a in expand_arms(config.arms)]
     return plan_episodes(arms, scenes, config.starts_per_scene, config.queries_per_episode, config.query_seed)
+
+
+def target_mappings(config: EvalConfig) -> dict[str, TargetMapping]:
+    """Each target phrase of the config with the categories it names (empty without ``targets``)."""
+    if not config.targets:
+        return {}
+    from sage.common.text_encoder import shared_text_encoder
+
+    vocabulary = target_vocabulary()
+    return {
+        p: resolve_target(p, vocabulary, shared_text_encoder, config.target_categories)
+        for p in config.targets
+    }
 
 
 def _without_instance(tree: Any) -> Any:
@@ -174,6 +197,9 @@ def run_evaluation(
     write_run_json(out_dir, info)
 
     arms = {a.name: a for a in expand_arms(config.arms)}
+    mappings = target_mappings(config)
+    for mapping in mappings.values():
+        log.info("target %s", mapping.describe())
     tasks = [
         EpisodeTask(
             spec=e,
@@ -182,6 +208,7 @@ def run_evaluation(
             step_s=config.step_s,
             time_limit_s=config.time_limit_s,
             skip=frozenset(i for i, k in enumerate(e.query_keys()) if k in done),
+            targets={q: mappings[q] for q in e.queries if q in mappings},
         )
         for e in todo
     ]

@@ -10,6 +10,7 @@ exactly 1."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,7 +20,8 @@ from sage.services.sim.ground_truth import InstanceInfo
 
 from .judge import as_mapping, distance_to_footprint
 from .paths import snap_to_navigable
-from .success_region import success_region
+from .success_region import success_region, target_instances
+from .targets import TargetMapping
 
 Pose2D = tuple[float, float, float]
 

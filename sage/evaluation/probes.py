@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -171,11 +171,14 @@ def install_probes(cores: Cores, clock: StageClock, detections: DetectionProbe) 
         setattr(core, name, probe)
 
 
-def track_json(record: TrackRecord, categories: Mapping[int, str], target: str) -> dict[str, Any]:
-    """A track as stored in the results: truth instance, whether it is a target, score steps."""
+def track_json(
+    record: TrackRecord, categories: Mapping[int, str], targets: Collection[str]
+) -> dict[str, Any]:
+    """A track as stored in the results: truth instance, whether it is a target (an instance of one
+    of the query's ``targets`` categories), score steps."""
     return {
         "track": record.track_id,
         "truth": record.truth_id,
-        "target": categories.get(record.truth_id) == target,
+        "target": categories.get(record.truth_id) in targets,
         "steps": [[t, round(s, 4)] for t, s in record.steps],
     }

@@ -319,7 +319,9 @@ def _trajectories(
         scene = generate_scene(int(r["scene_seed"]))
         sim = SimCore(scene, stack.sim, int(r["start_index"]))
         start = (float(r["start_pose"][0]), float(r["start_pose"][1]))
-        shortest = shortest_path_xy(sim.ground_truth, success_region(sim, r["category"]).mask, start)
+        shortest = shortest_path_xy(
+            sim.ground_truth, success_region(sim, r.get("categories") or r["category"]).mask, start
+        )
         figure = f"trajectory_{r['scene_seed']}_{r['start_index']}_{r['query_index']}_{_slug(r['arm'])}.png"
         fig = top_down_figure(scene, [tuple(p) for p in r["trajectory"]])
         if shortest:

@@ -143,8 +143,14 @@ def machine_info() -> dict[str, Any]:
 
 
 def config_digest(config: EvalConfig) -> str:
-    """SHA-256 of the config without ``workers``: a resumed run must use the same episodes and arms."""
+    """SHA-256 of the config without ``workers``: a resumed run must use the same episodes and arms.
+
+    Open-vocabulary fields left empty are left out, so configs written before they existed keep
+    their digest (and their runs can resume)."""
     data = config.model_dump(mode="json", exclude={"workers"})
+    for key in ("targets", "target_categories"):
+        if not data[key]:
+            del data[key]
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 

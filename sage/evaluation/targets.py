@@ -20,7 +20,7 @@ then judged against any instance of any mapped category.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -77,14 +77,16 @@ def _normalised(phrase: str) -> str:
 def resolve_target(
     phrase: str,
     vocabulary: Sequence[str],
-    encoder: TextEncoderLike | None = None,
+    encoder: Callable[[], TextEncoderLike] | None = None,
     explicit: Mapping[str, Sequence[str]] | None = None,
     floor: float = TARGET_SIMILARITY_FLOOR,
     margin: float = TARGET_SIMILARITY_MARGIN,
 ) -> TargetMapping:
     """The categories ``phrase`` names among ``vocabulary`` (see the module docstring).
 
-    ``encoder`` is needed only when the phrase reaches the embedding rule. Raises ``ValueError``
+    ``encoder`` (a function returning the text encoder, such as
+    :func:`~sage.common.text_encoder.shared_text_encoder`) is called only when the phrase reaches the
+    embedding rule, so category names and mapped phrases load no model. Raises ``ValueError``
     for an empty phrase, an explicit mapping to unknown categories, or a phrase that names nothing.
     """
     key = _normalised(phrase)
@@ -105,7 +107,7 @@ def resolve_target(
             return TargetMapping(phrase, (found.category,), "word table", found.describe())
     if encoder is None:
         raise ValueError(f"target {phrase!r} is no category name and no encoder was given to map it")
-    vectors = np.asarray(encoder.encode([key, *vocabulary]), dtype=np.float32)
+    vectors = np.asarray(encoder().encode([key, *vocabulary]), dtype=np.float32)
     similarity = vectors[1:] @ vectors[0]
     order = np.argsort(-similarity, kind="stable")
     best = float(similarity[order[0]])

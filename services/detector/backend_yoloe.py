@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from sage.common.model_files import MissingModelError, ultralytics_download_hint
+from sage.common.model_files import YOLOE_WEIGHTS, MissingModelError, ultralytics_download_hint
 from sage.common.sim_truth import SimTruth
 from sage.common.torch_device import resolve_device
 
@@ -78,14 +78,10 @@ def load_prompt_embeddings(path: Path, model_id: str, embed_dim: int) -> dict[st
     return {prompt_key(str(n)): embeddings[0, i].astype(np.float32) for i, n in enumerate(names)}
 
 
-YOLOE_WEIGHTS = "yoloe-11s-seg.pt"
-"""The checkpoint ``sage models`` suggests (any YOLO-E segmentation checkpoint works)."""
-
-
 def _missing_weights_message(what: str) -> str:
     return (
-        f"detector backend yoloe: YOLO-E weights {what}; {ultralytics_download_hint(YOLOE_WEIGHTS)} and set "
-        "detector.yoloe.weights_path to it; without weights, use detector backend sim"
+        f"detector backend yoloe: YOLO-E weights {what}; {ultralytics_download_hint(YOLOE_WEIGHTS)}; set "
+        "detector.yoloe.weights_path to it (without weights, use detector backend sim)"
     )
 
 

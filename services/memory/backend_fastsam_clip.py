@@ -28,16 +28,18 @@ import numpy as np
 import torch
 from torch.nn import functional
 
-from sage.common.model_files import MissingModelError, hf_download_hint, ultralytics_download_hint
+from sage.common.model_files import (
+    FASTSAM_WEIGHTS,
+    MissingModelError,
+    hf_download_hint,
+    ultralytics_download_hint,
+)
 from sage.common.sim_truth import SimTruth
 from sage.common.torch_device import resolve_device
 from sage.services.memory.config import FastsamClipConfig
 from sage.services.memory.embedding import SegmentSet
 
 log = logging.getLogger(__name__)
-
-FASTSAM_WEIGHTS = "FastSAM-s.pt"
-"""The checkpoint ``sage models`` suggests (FastSAM-x.pt is the larger variant)."""
 
 _MIN_CONFIDENCE = 1e-3  # SegmentSet confidences lie in (0, 1]; random weights give tiny scores
 
@@ -117,7 +119,7 @@ class FastsamClipBackend:
     ) -> SegmentSet:
         """Segments of ``rgb`` (smaller masks drawn over larger ones) with one CLIP embedding each."""
         height, width = rgb.shape[:2]
-        masks, confidences = self._masks(rgb)
+        masks, confidences = self.masks(rgb)
         if len(masks) == 0:
             return SegmentSet.empty(height, width, self.embedding_dim)
         order = np.argsort(-masks.reshape(len(masks), -1).sum(axis=1), kind="stable")
@@ -136,7 +138,7 @@ class FastsamClipBackend:
         conf = np.clip(confidences[order[kept]], _MIN_CONFIDENCE, 1.0).astype(np.float32)
         return SegmentSet(segment_ids, embeddings, conf)
 
-    def _masks(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def masks(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """FastSAM's masks (n, H, W) bool at the frame's resolution and their confidences (n,)."""
         cfg = self._config
         (result,) = self._segmenter.predict(
@@ -185,7 +187,7 @@ class FastsamClipBackend:
 def _load_fastsam(path: Path | None, device: torch.device) -> Any:
     from ultralytics import FastSAM
 
-    hint = f"{ultralytics_download_hint(FASTSAM_WEIGHTS)} and set memory.fastsam_clip.segmenter_path to it"
+    hint = f"{ultralytics_download_hint(FASTSAM_WEIGHTS)}; set memory.fastsam_clip.segmenter_path to it"
     if path is None:
         raise MissingModelError(f"memory backend fastsam_clip: no FastSAM checkpoint configured; {hint}")
     if not path.is_file():

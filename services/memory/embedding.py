@@ -87,8 +87,12 @@ class MemoryEmbeddingBackend(Protocol):
     """
 
     embedding_dim: int
-    text_encoder: TextEmbedder
     reads_truth: bool
+
+    @property
+    def text_encoder(self) -> TextEmbedder:
+        """Embeds prompts into the space of this backend's segment embeddings."""
+        ...
 
     def segment(
         self, rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray, truth: SimTruth | None

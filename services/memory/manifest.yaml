@@ -43,11 +43,11 @@ queryables:
 config:
   input: {default: rgbd, description: "rgbd (sensors/rgbd) or compressed (sensors/rgbd_compressed, for a remote memory)"}
   integrate_rate_hz: {default: 2.0, description: frames offered to the keyframe gate per second}
-  backend: {default: sim, description: memory embedding backend (registry name)}
+  backend: {default: sim, description: "memory embedding backend: sim (simulator truth) or fastsam_clip (RGB only)"}
   device: {default: "CPU:0", description: Open3D device of the TSDF volume}
   tsdf.voxel_size_m: {default: 0.05, description: "voxel edge (thesis: 10/512 m = 0.0195 m)"}
   tsdf.block_resolution_voxels: {default: 8, description: 'voxels per block edge (Open3D''s block_resolution)'}
-  tsdf.block_count: {default: 50000, description: block budget; memory for it is reserved at start}
+  tsdf.block_count: {default: 50000, description: "block budget; memory for it is reserved at start (4 B per voxel)"}
   tsdf.integration_chunk_blocks: {default: 2048, description: blocks per Open3D integrate call (hash map headroom)}
   tsdf.depth_min_m: {default: 0.1, description: "nearer returns are ignored"}
   tsdf.depth_max_m: {default: 5.0, description: "farther returns are ignored"}
@@ -86,3 +86,13 @@ config:
   sim.split_probability: {default: 0.1, description: "chance that a segment is split in two (over-segmentation)"}
   sim.merge_probability: {default: 0.1, description: "chance that two touching segments merge (under-segmentation)"}
   sim.min_segment_px: {default: 50, description: "smaller instance segments are not reported"}
+  fastsam_clip.segmenter_path: {default: null, description: "FastSAM checkpoint (.pt), e.g. FastSAM-s.pt"}
+  fastsam_clip.clip_model_path: {default: null, description: "CLIPModel/SiglipModel save_pretrained folder; null - the HF cache entry of clip_hf_model_id"}
+  fastsam_clip.clip_hf_model_id: {default: openai/clip-vit-base-patch32, description: "CLIP-family model looked up in the HF cache"}
+  fastsam_clip.torch_device: {default: cpu, description: "where FastSAM and CLIP run (cpu or cuda)"}
+  fastsam_clip.imgsz_px: {default: 640, description: "FastSAM input size"}
+  fastsam_clip.conf_threshold: {default: 0.4, description: "FastSAM mask confidence"}
+  fastsam_clip.iou_threshold: {default: 0.9, description: "FastSAM NMS IoU"}
+  fastsam_clip.max_segments: {default: 64, description: "most segments kept per keyframe"}
+  fastsam_clip.min_segment_px: {default: 50, description: "smaller visible segments are dropped"}
+  fastsam_clip.crop_batch: {default: 16, description: "masked crops per CLIP image batch"}

@@ -309,7 +309,7 @@ def write_next_snapshot(
     data, header = encode_state(state)
     if existing:
         newest = _header_of(existing[-1][1])
-        if newest == json.loads(json.dumps(header)):  # same payload, counters and stamp
+        if newest is not None and newest == json.loads(json.dumps(header)):  # same payload, counters, stamp
             return _info(existing[-1][1], existing[-1][1].stat().st_size, newest)
     sequence = existing[-1][0] + 1 if existing else 1
     info = _write_encoded(Path(directory) / f"memory-{sequence:08d}.sagemem", data, header)

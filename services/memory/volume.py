@@ -54,6 +54,7 @@ class TsdfVolume:
     def __init__(self, config: TsdfConfig, device: str) -> None:
         self._config = config
         self._device = o3c.Device(device)
+        self._on_cpu = self._device.get_type() == o3c.Device.DeviceType.CPU
         self.res = int(config.block_resolution_voxels)
         self.voxels_per_block = self.res**3
         self.voxel_size = float(config.voxel_size_m)
@@ -81,7 +82,12 @@ class TsdfVolume:
     def _new_store(self) -> o3c.HashMap:
         v = self.voxels_per_block
         store = o3c.HashMap(
-            self.capacity, o3c.int32, (3,), [o3c.int16, o3c.uint16], [(v,), (v,)], o3c.Device("CPU:0")
+            self.capacity,
+            o3c.int32,
+            o3c.SizeVector([3]),
+            [o3c.int16, o3c.uint16],
+            [o3c.SizeVector([v]), o3c.SizeVector([v])],
+            o3c.Device("CPU:0"),
         )
         self._tsdf = store.value_tensor(0).numpy()  # views of the store's buffers
         self._weight = store.value_tensor(1).numpy()
@@ -161,19 +167,32 @@ class TsdfVolume:
         buf, _ = self._find(keys)
         keys_t = o3c.Tensor.from_numpy(keys).to(self._device)
         table = self._scratch.hashmap()
-        scratch, _ = table.activate(keys_t)
-        scratch = scratch.to(o3c.int64)
-        shape = (len(keys), self.res, self.res, self.res, 1)
-        tsdf, weight = self._scratch.attribute("tsdf"), self._scratch.attribute("weight")
-        tsdf[scratch] = self._on_device((self._tsdf[buf] / np.float32(TSDF_STEPS)).reshape(shape))
-        weight[scratch] = self._on_device(self._weight[buf].astype(np.float32).reshape(shape))
+        rows, _ = table.activate(keys_t)
+        rows = rows.to(o3c.int64)
+        self._set_rows("tsdf", rows, self._tsdf[buf] / np.float32(TSDF_STEPS))
+        self._set_rows("weight", rows, self._weight[buf].astype(np.float32))
         self._scratch.integrate(
             keys_t, depth, intrinsic, extrinsic, 1.0, cfg.depth_max_m, cfg.truncation_voxels
         )
-        self._tsdf[buf] = _quantise_tsdf(tsdf[scratch].cpu().numpy().reshape(len(keys), -1))
-        fused_weight = weight[scratch].cpu().numpy().reshape(len(keys), -1)
-        self._weight[buf] = np.minimum(fused_weight, MAX_WEIGHT).astype(np.uint16)
+        self._tsdf[buf] = _quantise_tsdf(self._get_rows("tsdf", rows))
+        self._weight[buf] = np.minimum(self._get_rows("weight", rows), MAX_WEIGHT).astype(np.uint16)
         table.erase(keys_t)
+
+    def _scratch_table(self, name: str) -> o3c.Tensor:
+        """The scratch grid's attribute ``name`` as a (capacity, r^3) view."""
+        values = self._scratch.attribute(name)
+        return values.reshape(o3c.SizeVector([values.shape[0], self.voxels_per_block]))
+
+    def _set_rows(self, name: str, rows: o3c.Tensor, values: np.ndarray) -> None:
+        table = self._scratch_table(name)
+        if self._on_cpu:  # Open3D's CPU tensor indexing is element-wise, 10x to 30x slower than numpy's
+            table.numpy()[rows.numpy()] = values
+        else:
+            table[rows] = self._on_device(values)
+
+    def _get_rows(self, name: str, rows: o3c.Tensor) -> np.ndarray:
+        table = self._scratch_table(name)
+        return table.numpy()[rows.numpy()] if self._on_cpu else table[rows].cpu().numpy()
 
     def _on_device(self, values: np.ndarray) -> o3c.Tensor:
         return o3c.Tensor.from_numpy(np.ascontiguousarray(values)).to(self._device)

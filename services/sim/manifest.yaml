@@ -72,6 +72,7 @@ config:
   sim.mapping.pose_noise_std_rad: {default: 0.0, description: 'heading noise of the pose each scan is put at'}
   sim.base.radius_m: {default: 0.18, description: 'radius of the base''s disc'}
   sim.base.body_height_m: {default: 1.0, description: 'geometry below this height collides with the base'}
+  sim.base.ground_clearance_m: {default: 0.03, description: 'geometry entirely below this height (rugs, mats, thresholds) is driven over'}
   sim.base.max_linear_speed_mps: {default: 0.5, description: 'forward speed limit'}
   sim.base.max_angular_speed_radps: {default: 1.5, description: 'turn rate limit'}
   sim.base.control_period_s: {default: 0.05, description: 'longest integration and collision-check sub-step'}
@@ -95,6 +96,7 @@ config:
   sim.ground_truth.resolution_m: {default: 0.05, description: 'cell size of the ground-truth grid'}
   sim.ground_truth.success_distance_m: {default: 1.0, description: 'success: the base this close to the target''s footprint'}
   sim.ground_truth.margin_m: {default: 1.0, description: 'grid extent beyond the scene bounds'}
+  sim.ground_truth.walkable_categories: {default: [rug], description: 'floor coverings: the base drives over objects of these categories (they are still rendered, seen and searchable, never obstacles)'}
   sim.start_pose: {default: null, description: '(x_m, y_m, yaw_rad) at reset; null: seeded random'}
   sim.raycast_threads: {default: 1, description: 'Open3D ray-casting threads; 0: all cores (fastest alone, wasteful beside other services)'}
   scene_dir: {default: null, description: 'scene directory; None: `sage run sim` generates the home of scene_seed'}

@@ -362,6 +362,12 @@ NOT_ON_DASHBOARDS = {
 }
 """Metric families the services export on purpose without a panel, each with the reason."""
 
+EXPORTED_ON_ONE_PATH = {
+    "sage_memory_frame_bytes": "set only by a memory that takes compressed frames (SAGE_MEMORY__INPUT="
+    "compressed, the remote memory): test_remote_memory.py checks it there",
+}
+"""Families a dashboard shows that a plain local stack does not export, and where they are checked."""
+
 _SAMPLE_SUFFIXES = ("_total", "_bucket", "_count", "_sum", "_created")
 
 
@@ -374,8 +380,13 @@ def metric_family(name: str, families: set[str]) -> str:
 
 
 def exported_families(metrics_text: str) -> set[str]:
-    """The metric families a metrics page declares (counters without their ``_total``)."""
-    return {family.name for family in text_string_to_metric_families(metrics_text)}
+    """The metric families a metrics page declares (counters without their ``_total``).
+
+    The text format has no place for a counter's or histogram's ``x_created`` sample, so the parser
+    reads it as a family of its own: it is part of ``x``.
+    """
+    names = {family.name for family in text_string_to_metric_families(metrics_text)}
+    return {n for n in names if not (n.endswith("_created") and n.removesuffix("_created") in names)}
 
 
 def dashboard_families(families: set[str]) -> dict[str, str]:

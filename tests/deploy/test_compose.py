@@ -54,11 +54,14 @@ def _normalised(compose_bin: str, files: tuple[str, ...], profile: str) -> str:
 
 
 def sage_services(config: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """The containers that run a SAGE service (not the `sage` command-line container)."""
+    """The containers that run a SAGE service (not the `sage` command-line container, nor one-shot
+    checks such as models-check, which run to completion and are never restarted)."""
     return {
         name: svc
         for name, svc in config["services"].items()
-        if svc.get("image") in SAGE_IMAGES and "cli" not in svc.get("profiles", [])
+        if svc.get("image") in SAGE_IMAGES
+        and "cli" not in svc.get("profiles", [])
+        and svc.get("restart") != "no"
     }
 
 
@@ -216,7 +219,7 @@ def test_memory_host_joins_through_its_zenoh_file(compose_bin: str) -> None:
 
 CPU_STACK = {"zenoh", "sim", "scorer", "detector", "memory", "coordinator", "prometheus", "grafana"}
 GPU_STACK = {"zenoh", "sim", "scorer-gpu", "detector-gpu", "memory-gpu", "coordinator"}
-GPU_STACK |= {"prometheus", "grafana", "dcgm-exporter"}
+GPU_STACK |= {"prometheus", "grafana", "dcgm-exporter", "models-check"}
 
 
 def plain_up(compose_bin: str, **variables: str) -> dict[str, Any]:
@@ -258,6 +261,18 @@ def test_the_gpu_stack_is_one_variable_away(compose_bin: str) -> None:
     (device,) = services["dcgm-exporter"]["deploy"]["resources"]["reservations"]["devices"]
     assert device["driver"] == "nvidia" and "gpu" in device["capabilities"]
     assert [str(p) for p in services["dcgm-exporter"]["expose"]] == ["9400"]
+
+
+def test_the_gpu_models_are_checked_before_the_services_that_load_them(compose_bin: str) -> None:
+    """models-check runs `sage models check` on the very model config of the gpu services, once."""
+    services = plain_up(compose_bin, COMPOSE_PROFILES="gpu")["services"]
+    check = services["models-check"]
+    assert check["command"] == ["models", "check", "--configured"] and check["restart"] == "no"
+    for name in ("scorer-gpu", "detector-gpu"):
+        condition = services[name]["depends_on"]["models-check"]["condition"]
+        assert condition == "service_completed_successfully", name
+        models = {k: v for k, v in services[name]["environment"].items() if "MODEL" in k or "PATH" in k}
+        assert models and models.items() <= check["environment"].items(), name
 
 
 def test_images_are_labelled_with_the_code_version(compose_bin: str) -> None:

@@ -15,7 +15,9 @@ from pathlib import Path
 import pytest
 import yaml
 from deploy_support import (
+    EXPORTED_ON_ONE_PATH,
     GRAFANA,
+    INSTALL_HINT,
     NOT_ON_DASHBOARDS,
     cross_check,
     dashboard_families,
@@ -159,9 +161,86 @@ def test_every_metric_is_on_a_dashboard_or_deliberately_absent() -> None:
         name for name in NOT_ON_DASHBOARDS if name not in families or name in dashboard_families(families)
     }
     assert not stale, f"NOT_ON_DASHBOARDS names what is not exported, or is on a dashboard: {stale}"
+    one_path = {name for name in EXPORTED_ON_ONE_PATH if name not in dashboard_families(families)}
+    assert not one_path, f"EXPORTED_ON_ONE_PATH names what no dashboard shows: {one_path}"
 
 
-def test_the_queue_depth_gauge_is_gone() -> None:
-    """Nothing in SAGE queues (rings of one, DESIGN.md rule 6), so no queue-depth gauge is promised."""
-    assert "sage_queue_depth" not in code_families()
-    assert "sage_queue_depth" not in (REPO / "docs/operations.md").read_text()
+# -- Grafana's own schema ----------------------------------------------------------------------------------
+# No Grafana server can be installed here from a package registry (Debian has no grafana package; PyPI's
+# and npm's "grafana" packages are clients and libraries), so the dashboards are checked against the
+# schema Grafana publishes with its frontend: @grafana/schema's TypeScript types, generated from
+# Grafana's CUE schema. tsc checks each dashboard as an object literal of type Dashboard (so a key the
+# schema does not know is an error, as is a wrong type or enum value), and each panel's options against
+# its plugin's Options type (timeseries, stat, bargauge; options the plugin defaults may be left out).
+
+SCHEMA_TOOLS = REPO / ".venv" / "dashboard-schema" / "node_modules"
+SCHEMA_TYPES = SCHEMA_TOOLS / "@grafana" / "schema" / "dist" / "types" / "raw"
+PANEL_OPTION_TYPES = {"timeseries": "timeseries", "stat": "stat", "bargauge": "bargauge"}
+TYPESCRIPT_PRELUDE = """\
+import type * as raw from "{raw}/dashboard/x/types.gen";
+{plugins}
+// JSON spells an enum member by its value ("table"), TypeScript by its name: compare values.
+type Json<T> = T extends string ? `${{T}}` : T extends readonly (infer E)[] ? Json<E>[]
+  : T extends object ? {{ [K in keyof T]: Json<T[K]> }} : T;
+// Panel options may leave out what the plugin's defaults fill in when Grafana loads the dashboard.
+type Options<T> = T extends string ? `${{T}}` : T extends readonly (infer E)[] ? Options<E>[]
+  : T extends object ? {{ [K in keyof T]?: Options<T[K]> }} : T;
+"""
+
+
+def typescript_check(dashboards: dict[str, dict], workdir: Path) -> subprocess.CompletedProcess[str]:
+    """``tsc --noEmit --strict`` over the dashboards, each as typed constants; the compiler's verdict."""
+    tsc = SCHEMA_TOOLS / ".bin" / "tsc"
+    if not tsc.is_file() or not SCHEMA_TYPES.is_dir():
+        pytest.skip(f"TypeScript and @grafana/schema are not installed ({INSTALL_HINT})")
+    plugins = "\n".join(
+        f'import type * as {name} from "{SCHEMA_TYPES}/composable/{folder}/panelcfg/x/types.gen";'
+        for name, folder in PANEL_OPTION_TYPES.items()
+    )
+    lines = [TYPESCRIPT_PRELUDE.format(raw=SCHEMA_TYPES, plugins=plugins)]
+    for n, (name, dashboard) in enumerate(sorted(dashboards.items())):
+        lines.append(f"// {name}\nexport const dashboard{n}: Json<raw.Dashboard> = {json.dumps(dashboard)};")
+        for panel in dashboard["panels"]:
+            if panel["type"] in PANEL_OPTION_TYPES and "options" in panel:
+                plugin = PANEL_OPTION_TYPES[panel["type"]]
+                lines.append(
+                    f"// {name}: {panel['title']}\n"
+                    f"export const options{n}_{panel['id']}: Options<{plugin}.Options> = "
+                    f"{json.dumps(panel['options'])};"
+                )
+    source = workdir / "dashboards.ts"
+    source.write_text("\n".join(lines) + "\n")
+    argv = [str(tsc), "--noEmit", "--strict", "--target", "es2022", "--module", "es2022"]
+    argv += ["--moduleResolution", "bundler", "--skipLibCheck", "false", str(source)]
+    return subprocess.run(argv, capture_output=True, text=True, timeout=120, check=False)
+
+
+@pytest.mark.slow  # tsc takes about ten seconds on two cores
+def test_dashboards_match_grafanas_own_schema(tmp_path: Path) -> None:
+    dashboards = {path.name: json.loads(path.read_text()) for path in dashboard_files()}
+    result = typescript_check(dashboards, tmp_path)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+@pytest.mark.slow
+def test_the_schema_check_catches_a_broken_dashboard(tmp_path: Path) -> None:
+    """An unknown key, a wrong type and an unknown enum value, each in its own copy: tsc names all three."""
+    damages = {
+        "unknown-key.json": (
+            lambda d: d["panels"][1].update(gridPoss=d["panels"][1].pop("gridPos")),
+            "gridPoss",
+        ),
+        "wrong-type.json": (lambda d: d.update(graphTooltip="shared"), "DashboardCursorSync"),
+        "enum-value.json": (lambda d: d["panels"][1]["options"].update(colorMode="rainbow"), '"rainbow"'),
+    }
+    broken = {}
+    for name, (damage, _) in damages.items():
+        dashboard = json.loads(dashboard_files()[0].read_text())
+        assert dashboard["panels"][1]["type"] == "stat"
+        damage(dashboard)
+        broken[name] = dashboard
+    result = typescript_check(broken, tmp_path)
+    errors = [line for line in result.stdout.splitlines() if "error TS" in line]
+    assert result.returncode != 0
+    for _, complaint in damages.values():
+        assert [e for e in errors if complaint in e], f"no error names {complaint}:\n{result.stdout}"

@@ -15,9 +15,11 @@ import re
 import signal
 import stat
 import subprocess
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 import zenoh
@@ -35,6 +37,7 @@ from deploy_support import (
 )
 from prometheus_client.parser import text_string_to_metric_families
 
+from sage.access_control import access_control
 from sage.common.config import ZenohConfig
 from sage.common.transport import free_tcp_port, zenoh_config
 
@@ -55,6 +58,10 @@ class Credentials:
     @property
     def memory_config(self) -> Path:
         return self.root / "memory-host" / "zenoh-memory.json5"
+
+    @property
+    def memory_password(self) -> Path:
+        return self.root / "memory-host" / "memory.password"
 
 
 def make_certs(
@@ -89,15 +96,15 @@ def test_make_certs_writes_a_ca_a_gateway_certificate_and_secrets(tmp_path: Path
     files = {p.relative_to(tmp_path).as_posix(): p for p in tmp_path.rglob("*") if p.is_file()}
     assert set(files) == {
         "ca/ca.pem",
-        "ca/ca.key",
         "robot/gateway.pem",
         "robot/gateway.key",
         "robot/users.txt",
         "robot/zenoh-gateway.json5",
         "memory-host/ca.pem",
         "memory-host/zenoh-memory.json5",
-    }
-    for secret in ("ca/ca.key", "robot/gateway.key", "robot/users.txt", "memory-host/zenoh-memory.json5"):
+        "memory-host/memory.password",
+    }  # the CA key is not kept beside the secrets (-k DIR keeps it elsewhere)
+    for secret in ("robot/gateway.key", "robot/users.txt", "memory-host/memory.password"):
         assert stat.S_IMODE(files[secret].stat().st_mode) == 0o600, secret
     verify = run(["openssl", "verify", "-CAfile", str(files["ca/ca.pem"]), str(files["robot/gateway.pem"])])
     assert verify.stdout.strip().endswith(": OK")
@@ -105,16 +112,37 @@ def test_make_certs_writes_a_ca_a_gateway_certificate_and_secrets(tmp_path: Path
     assert "DNS:robot.example" in san.stdout and "IP Address:198.18.0.1" in san.stdout
     user, _, password = files["robot/users.txt"].read_text().strip().partition(":")
     memory = files["memory-host/zenoh-memory.json5"].read_text()
-    assert f'user: "{user}", password: "{password}"' in memory and len(password) == 48
+    assert files["memory-host/memory.password"].read_text().strip() == password and len(password) == 48
+    assert password not in memory and "usrpwd" not in memory  # no secret in a config file
+    gateway_acl = zenoh.Config.from_file(str(files["robot/zenoh-gateway.json5"])).get_json("access_control")
+    assert _without_nulls(json.loads(gateway_acl)) == access_control({"memory": user})
+    shipped = json.loads((REMOTE / "gateway-acl.json").read_text())
+    assert shipped == access_control({"memory": "@USER@"}), "regenerate gateway-acl.json (docs/operations.md)"
     assert '"tls/robot.example:7448"' in memory
     for rendered in ("memory-host/zenoh-memory.json5", "robot/zenoh-gateway.json5"):
         assert not re.findall(r"@[A-Z_]+@", files[rendered].read_text()), (
             f"{rendered}: a field was not filled in"
         )
+    kept = make_certs(tmp_path / "other", 7448, "robot.example", extra=("-k", str(tmp_path / "ca-key")))
+    assert kept.returncode == 0, kept.stderr
+    assert stat.S_IMODE((tmp_path / "ca-key" / "ca.key").stat().st_mode) == 0o600
+    inside = make_certs(
+        tmp_path / "third", 7448, "robot.example", extra=("-k", str(tmp_path / "third" / "k"))
+    )
+    assert inside.returncode == 2 and "outside" in inside.stderr
     again = make_certs(tmp_path, 7448, "robot.example")
     assert again.returncode == 1 and "-f replaces them" in again.stderr, (
         "credentials are never overwritten silently"
     )
+
+
+def _without_nulls(value: Any) -> Any:
+    """Zenoh's parsed config, without the fields it fills in as null."""
+    if isinstance(value, dict):
+        return {k: _without_nulls(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [_without_nulls(v) for v in value]
+    return value
 
 
 def test_make_certs_writes_container_paths_by_default(tmp_path: Path) -> None:
@@ -183,11 +211,25 @@ def memory_host_config(credentials: Credentials, tmp_path: Path, **replace: str)
     """The memory host's config as `sage run memory` builds it, with text of the file replaced."""
     text = credentials.memory_config.read_text()
     for old, new in replace.items():
+        if old == "password":  # the password file's content, not the config's
+            continue
         assert old in text, old
         text = text.replace(old, new)
     path = tmp_path / "memory.json5"
     path.write_text(text)
-    config = zenoh_config(ZenohConfig(mode="client", config_file=str(path), shared_memory=False))
+    password = replace.get("password", credentials.memory_password.read_text())
+    password_file = tmp_path / "memory.password"
+    password_file.write_text(password)
+    user = credentials.root.joinpath("robot", "users.txt").read_text().partition(":")[0]
+    config = zenoh_config(
+        ZenohConfig(
+            mode="client",
+            config_file=str(path),
+            shared_memory=False,
+            user=user,
+            password_file=str(password_file),
+        )
+    )
     config.insert_json5("connect/timeout_ms", "0")  # a refused link fails at once instead of retrying
     return config
 
@@ -208,12 +250,34 @@ def test_memory_host_reaches_the_stack_through_the_gateway(
     assert replies == [b"remote"]
 
 
+def test_the_memory_hosts_identity_opens_only_what_the_memory_owns(
+    gateway: Gateway, loopback_credentials: Credentials, tmp_path: Path
+) -> None:
+    robot = zenoh.open(zenoh_config(ZenohConfig(mode="client", connect=[gateway.internal])))
+    gateway.sessions.append(robot)
+    served: list[str] = []
+    robot.declare_queryable(
+        "sage/robot0/nav/goto", lambda q: (served.append("nav"), q.reply(q.key_expr, b""))
+    )
+    prompts: list[bytes] = []
+    robot.declare_subscriber("sage/robot0/task/prompt", lambda s: prompts.append(s.payload.to_bytes()))
+    tokens: list[str] = []
+    robot.liveliness().declare_subscriber("sage/robot0/alive/**", lambda s: tokens.append(str(s.key_expr)))
+    remote = zenoh.open(memory_host_config(loopback_credentials, tmp_path))
+    gateway.sessions.append(remote)
+    remote.liveliness().declare_token("sage/robot0/alive/memory/remote")  # its own: allowed
+    remote.liveliness().declare_token("sage/robot0/alive/detector/forged")
+    remote.put("sage/robot0/task/prompt", b"forged")
+    wait_until(lambda: "sage/robot0/alive/memory/remote" in tokens, 20, "the memory's own token")
+    assert [r.ok for r in remote.get("sage/robot0/nav/goto", timeout=3.0) if r.ok] == []
+    time.sleep(1.0)
+    assert served == [] and prompts == [] and "sage/robot0/alive/detector/forged" not in tokens
+
+
 def refusal(credentials: Credentials, case: str) -> tuple[str, str]:
     """What to change in the memory host's file so that the gateway must refuse it."""
     if case == "password":
-        password = re.search(r'password: "([0-9a-f]+)"', credentials.memory_config.read_text())
-        assert password
-        return password.group(1), "0" * 48
+        return "password", "0" * 48
     if case == "untrusted":  # no root CA of ours: the gateway's certificate is checked against none
         return "root_ca_certificate", "listen_certificate"
     return "tls/127.0.0.1:", "tls/localhost:"  # a host name the certificate does not carry
@@ -276,6 +340,7 @@ def memory_frames_received(memory_host: Host, metrics_port: int) -> tuple[float,
             if sample.name.startswith("sage_memory_"):
                 memory[sample.name] = memory.get(sample.name, 0.0) + sample.value
     assert exported_names(text), "the memory's metrics page is empty"
+    assert "sage_memory_frame_bytes" in memory, "a memory taking compressed frames reports their size"
     return frames, memory
 
 
@@ -332,6 +397,8 @@ def test_memory_on_another_host_over_tls(
     memory_env = dict(
         os.environ,
         SAGE_MEMORY__ZENOH__CONFIG_FILE=str(credentials.memory_config),
+        SAGE_MEMORY__ZENOH__USER="sage-memory",
+        SAGE_MEMORY__ZENOH__PASSWORD_FILE=str(credentials.memory_password),
         SAGE_MEMORY__ZENOH__MODE="client",
         SAGE_MEMORY__INPUT="compressed",
         SAGE_MEMORY__ZENOH__SHARED_MEMORY="false",

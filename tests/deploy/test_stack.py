@@ -24,6 +24,7 @@ from typing import cast
 import pytest
 import zenoh
 from deploy_support import (
+    EXPORTED_ON_ONE_PATH,
     PYTHON,
     REPO,
     STACK_SERVICES,
@@ -186,6 +187,7 @@ def test_every_dashboard_metric_is_exported_and_every_exported_one_shown(searche
         for port in ports:
             exported |= exported_families(http_get(f"http://127.0.0.1:{port}/metrics"))
     not_exported, not_shown = cross_check(exported)
+    not_exported = {k: v for k, v in not_exported.items() if k not in EXPORTED_ON_ONE_PATH}
     assert not not_exported, f"named in a dashboard but exported by no service: {not_exported}"
     assert not not_shown, f"exported but on no dashboard and not in NOT_ON_DASHBOARDS: {not_shown}"
 

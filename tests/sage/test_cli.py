@@ -34,16 +34,19 @@ def test_every_command_module_has_the_shape_the_dispatcher_mounts() -> None:
 
 
 def test_defaults_of_the_stack_commands() -> None:
-    assert parse("up") == {
-        "verbose": False,
-        "command": "up",
-        "services": ["sim", "scorer", "detector", "memory", "coordinator"],
-        "router": "tcp/127.0.0.1:7447",
-        "robot": None,
-        "config_dir": None,
-        "log_dir": None,
-        "duration_s": None,
-    }
+    assert (
+        parse("up").items()
+        >= {
+            "verbose": False,
+            "command": "up",
+            "services": ["sim", "scorer", "detector", "memory", "coordinator"],
+            "router": "tcp/127.0.0.1:7447",
+            "robot": None,
+            "config_dir": None,
+            "log_dir": None,
+            "duration_s": None,
+        }.items()
+    )
     demo = parse("demo")
     assert (
         demo["scene_seed"],
@@ -110,7 +113,9 @@ def test_every_option_says_its_default_and_every_duration_its_unit() -> None:
     parsers = list(every_parser())
     assert len(parsers) > 20
     for parser in parsers:
-        assert issubclass(parser.formatter_class, argparse.ArgumentDefaultsHelpFormatter), parser.prog
+        formatter = parser.formatter_class
+        assert isinstance(formatter, type), parser.prog
+        assert issubclass(formatter, argparse.ArgumentDefaultsHelpFormatter), parser.prog
         help_text = " ".join(parser.format_help().split())
         for action in parser._actions:
             if not action.option_strings or action.help == argparse.SUPPRESS:

@@ -62,9 +62,9 @@ def test_tracks_take_the_truth_of_their_observations() -> None:
         coordinator.world.detections.tracks[bed.track_id].s_fused, abs=0.5
     )
     assert bed.truth_weight[7] == pytest.approx(0.4 + 0.7 + 0.5, abs=1e-6)
-    as_json = track_json(bed, {7: "bed"}, "bed")
+    as_json = track_json(bed, {7: "bed"}, ("bed",))
     assert as_json["target"] and as_json["truth"] == 7
-    assert not track_json(tracks[0], {7: "bed"}, "bed")["target"]
+    assert not track_json(tracks[0], {7: "bed"}, ("bed",))["target"]
     probe.start(5.0)
     assert probe.tracks() == []
 

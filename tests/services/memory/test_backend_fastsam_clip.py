@@ -188,9 +188,7 @@ def service(
         yield transport
 
 
-def test_the_memory_service_runs_on_the_real_backend_over_zenoh(
-    service: Transport, views: list[Any]
-) -> None:
+def test_the_memory_service_runs_on_the_real_backend_over_zenoh(service: Transport, views: list[Any]) -> None:
     publish = service.publisher("sensors/rgbd")
     for k, (rgb, depth, truth, T) in enumerate(views, start=1):
         publish(

@@ -84,8 +84,8 @@ def test_the_sim_backend_needs_ground_truth(text_encoder: TextEncoder) -> None:
 
 def test_registry_builds_by_name_and_rejects_unknown_names(text_encoder: TextEncoder) -> None:
     assert isinstance(MEMORY_BACKENDS.build(MemoryConfig(), text_encoder), SimMemoryEmbedding)
-    assert "sim" in MEMORY_BACKENDS.names()
-    with pytest.raises(ValueError, match="unknown memory embedding backend 'seem'; known: sim"):
+    assert MEMORY_BACKENDS.names() == ["fastsam_clip", "sim"]
+    with pytest.raises(ValueError, match="unknown memory embedding backend 'seem'; known: fastsam_clip, sim"):
         MEMORY_BACKENDS.build(MemoryConfig(backend="seem"), text_encoder)
     with pytest.raises(ValueError, match="already registered"):
         MEMORY_BACKENDS.register("sim")(lambda config, encoder: SimMemoryEmbedding(config.sim, encoder))

@@ -126,3 +126,33 @@ def test_import_beyond_the_budget_is_refused() -> None:
 def test_unknown_device_is_a_clear_error() -> None:
     with pytest.raises(ValueError, match="cannot create the TSDF volume on CUDA:0"):
         TsdfVolume(TsdfConfig(), "CUDA:0")
+
+
+def test_the_compact_store_holds_what_open3ds_float32_grid_fuses() -> None:
+    """Open3D integrates; the store keeps its TSDF to 1/32767 and its weights exactly, at 4 B a voxel."""
+    import open3d as o3d
+    import open3d.core as o3c
+
+    room = furnished_room()
+    K = SyntheticRoom.intrinsics(WIDTH, HEIGHT)
+    config = TsdfConfig(block_count=5_000)
+    volume = TsdfVolume(config, "CPU:0")
+    grid = o3d.t.geometry.VoxelBlockGrid(
+        ("tsdf", "weight"), (o3c.float32, o3c.float32), ((1,), (1,)), config.voxel_size_m, 8, 20_000
+    )
+    for T in survey_poses()[:6]:
+        _, depth, _ = room.render(T, K, WIDTH, HEIGHT)
+        extrinsic = np.linalg.inv(T)
+        volume.integrate(depth, K, extrinsic)
+        args = (o3d.t.geometry.Image(o3c.Tensor(depth)), o3c.Tensor(K), o3c.Tensor(extrinsic), 1.0, 5.0, 4.0)
+        grid.integrate(grid.compute_unique_block_coordinates(*args), *args)
+    _, keys, tsdf, weight = volume.export_blocks()
+    buf, found = grid.hashmap().find(o3c.Tensor(keys))
+    assert found.numpy().all() and len(keys) == grid.hashmap().size()
+    reference_tsdf = grid.attribute("tsdf").numpy().reshape(-1, 512)[buf.numpy()]
+    reference_weight = grid.attribute("weight").numpy().reshape(-1, 512)[buf.numpy()]
+    np.testing.assert_array_equal(weight, reference_weight)
+    observed = reference_weight > 0
+    assert np.abs(tsdf - reference_tsdf)[observed].max() <= 1.0 / 32767.0  # rounding stays within a step
+    assert volume.bytes_per_block == 512 * 4 + 12 <= 3_200
+    assert volume.bytes_held == len(keys) * volume.bytes_per_block

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -15,6 +18,7 @@ from sage.scenes.importers.labels import (
     parse_label_overrides,
     table_label,
 )
+from sage.scenes.importers.pipelines import import_sdf
 
 from .conftest import FakeEncoder
 
@@ -195,8 +199,57 @@ def test_real_text_encoder_labels_names_the_table_does_not_know() -> None:
     from sage.common.text_encoder import shared_text_encoder
 
     labeler = CategoryLabeler(list(CATEGORIES), shared_text_encoder(), ImportConfig().similarity_floor)
-    sofabed = labeler.label(["sofabed_queen"])
+    sofabed = labeler.label(["sofabed"])
     assert (sofabed.category, sofabed.method) == ("sofa", "embedding") and sofabed.similarity is not None
-    assert "next armchair" in sofabed.reason and "margin" in sofabed.reason
+    assert sofabed.reason == "embedding 'sofabed' nearest sofa 0.90, next armchair 0.57 (margin 0.33)"
     assert labeler.label(["jersey_barrier"]).category == UNKNOWN_CATEGORY
     assert labeler.label(["unit_box"]).category == UNKNOWN_CATEGORY
+
+
+def test_the_import_report_says_how_every_label_was_decided(
+    tmp_path: Path, world_writer: Callable[..., Path], labeler: CategoryLabeler
+) -> None:
+    def box_model(name: str, x: float, size: str) -> str:
+        return (
+            f'<model name="{name}"><static>true</static><pose>{x} 0 0 0 0 0</pose><link name="l">'
+            f'<visual name="v"><geometry><box><size>{size}</size></box></geometry></visual></link></model>'
+        )
+
+    world = world_writer(
+        tmp_path / "w.world",
+        box_model("DeskPortrait_2", 0.0, "0.2 0.02 0.25")
+        + box_model("ShoeRack", 1.0, "0.8 0.3 0.5")
+        + box_model("Chesterfield", 3.0, "2 0.9 0.8")
+        + box_model("Gizmo", 5.0, "0.3 0.3 0.3")
+        + box_model("KitchenWall", 7.0, "0.1 3 2.5"),
+    )
+    report = import_sdf(world, [], ImportConfig(), labeler).report
+    reasons = {
+        entry.element.rsplit("[", 1)[-1].rstrip("]"): (entry.kind, entry.category, entry.reason)
+        for entry in report.labels
+    }
+    assert reasons == {
+        "DeskPortrait_2": (
+            "object",
+            "picture",
+            "word table: head noun 'portrait' (modifiers: desk) -> picture in 'DeskPortrait_2'",
+        ),
+        "ShoeRack": ("object", "shoe rack", "word table: head noun 'shoe rack' -> shoe rack in 'ShoeRack'"),
+        "Chesterfield": (
+            "object",
+            "sofa",
+            "embedding 'chesterfield' nearest sofa 0.80, next bed 0.00 (margin 0.80)",
+        ),
+        "Gizmo": (
+            "object",
+            UNKNOWN_CATEGORY,
+            "no table word; embedding 'gizmo' nearest lamp 0.30, next bed 0.00: below the floor 0.60",
+        ),
+        "KitchenWall": (
+            "structure",
+            None,
+            "word table: head noun 'wall' (modifiers: kitchen) -> structure in 'KitchenWall'",
+        ),
+    }
+    by_name = {o.name.rsplit("[", 1)[-1].rstrip("]"): o for o in report.objects}
+    assert by_name["DeskPortrait_2"].label_reason == reasons["DeskPortrait_2"][2]

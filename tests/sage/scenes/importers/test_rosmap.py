@@ -198,3 +198,19 @@ def test_thresholds_that_swallow_the_unknown_grey_are_warned_about(
     assert unknown_grey_warning(value, None, META) is None  # the defaults read it as unknown
     value[:, 5:] = 254
     assert unknown_grey_warning(value, None, meta) is None  # no grey, nothing to warn about
+
+
+def test_the_import_reports_the_swallowed_grey(tmp_path: Path, labeler: CategoryLabeler) -> None:
+    from PIL import Image
+
+    from sage.scenes.importers.pipelines import import_map
+
+    pixels = np.full((40, 40), 205, dtype=np.uint8)
+    pixels[10:30, 10:30] = 254
+    Image.fromarray(pixels, mode="L").save(tmp_path / "flat.pgm")
+    (tmp_path / "flat.yaml").write_text(
+        "image: flat.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nfree_thresh: 0.25\noccupied_thresh: 0.65\n"
+    )
+    (problem,) = import_map(tmp_path / "flat.yaml", ImportConfig(), labeler).report.problems
+    assert (problem.severity, problem.element) == ("warning", "free_thresh")
+    assert problem.message.startswith("1200 pixels (3.0 m²) hold map_saver's unknown grey 205")

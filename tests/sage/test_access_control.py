@@ -1,0 +1,47 @@
+"""The stack's ACL follows the manifests, and Zenoh 1.10 accepts the router config it goes into."""
+
+from __future__ import annotations
+
+import json
+import stat
+from pathlib import Path
+
+import zenoh
+
+from sage.access_control import IDENTITIES, access_control, owned_actions, router_config, write_credentials
+from sage.common.manifest import load_manifest
+from sage.common.transport import free_tcp_port
+
+
+def _denied_to(acl: dict, message: str, key: str) -> set[str]:
+    rules = {r["id"] for r in acl["rules"] if message in r["messages"] and key in r["key_exprs"]}
+    subjects = {s["id"]: set(s["usernames"]) for s in acl["subjects"]}
+    return {u for p in acl["policies"] if rules & set(p["rules"]) for s in p["subjects"] for u in subjects[s]}
+
+
+def test_only_the_owner_may_do_what_it_owns() -> None:
+    acl = access_control()
+    everyone = set(IDENTITIES)
+    assert _denied_to(acl, "query", "sage/*/nav/**") == everyone - {"coordinator"}
+    assert _denied_to(acl, "put", "sage/*/task/prompt") == everyone - {"coordinator"}
+    assert _denied_to(acl, "liveliness_token", "sage/*/alive/memory/**") == everyone - {"memory"}
+    for call in ("clear", "save", "load"):
+        assert _denied_to(acl, "query", f"sage/*/memory/{call}") == everyone - {"operator"}
+    assert _denied_to(acl, "query", "sage/*/memory/query") == set()  # anyone may ask the memory
+    for port in load_manifest("sage.services.detector").outputs:
+        key = "sage/*/" + port.suffix
+        assert _denied_to(acl, "put", key) == everyone - {"detector"}, key
+    assert all(owners for owners in owned_actions().values())
+
+
+def test_zenoh_accepts_the_router_config_and_the_secrets_are_private(tmp_path: Path) -> None:
+    credentials = write_credentials(tmp_path / "secrets")
+    first = credentials.password_file("memory").read_text()
+    assert write_credentials(tmp_path / "secrets").password_file("memory").read_text() == first
+    for path in (credentials.dictionary, credentials.password_file("operator")):
+        assert stat.S_IMODE(path.stat().st_mode) == 0o600
+    assert len(credentials.dictionary.read_text().splitlines()) == len(IDENTITIES)
+    path = router_config([f"tcp/127.0.0.1:{free_tcp_port()}"], credentials, tmp_path / "router.json5")
+    config = zenoh.Config.from_file(str(path))
+    assert json.loads(config.get_json("access_control/enabled")) is True
+    zenoh.open(config).close()
