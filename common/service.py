@@ -212,7 +212,9 @@ class Service(Generic[C]):
         return loop
 
     def health(self) -> ServiceHealth:
-        self.metrics.update_gpu_memory()
+        configuring = self.state == "unconfigured"  # asked while the adapter still builds its core
+        if not configuring:  # (and may be importing torch: no second import from this thread)
+            self.metrics.update_gpu_memory()
         return ServiceHealth(
             service=self.name,
             instance=self.config.instance,
@@ -220,7 +222,7 @@ class Service(Generic[C]):
             uptime_s=time.monotonic() - self._started,
             loop_rates_hz={loop.name: round(loop.measured_rate_hz, 3) for loop in self._loops},
             metrics_port=self.metrics_port,
-            detail=self.health_detail(),
+            detail={} if configuring else self.health_detail(),
         )
 
     def stalled(self) -> list[str]:

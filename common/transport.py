@@ -350,11 +350,12 @@ class Transport:
         return PresenceTracker(self.session, self.robot_id)
 
     def close(self) -> None:
-        """Undeclare everything this transport declared (the session stays open)."""
-        self._pool.shutdown(wait=False, cancel_futures=True)
+        """Undeclare everything this transport declared (the session stays open), then stop the workers,
+        so no request arrives for a pool that is gone."""
         for entity in reversed(self._declared):
             try:
                 entity.undeclare()
             except zenoh.ZError as exc:
                 log.debug("undeclare failed: %s", exc)
         self._declared.clear()
+        self._pool.shutdown(wait=False, cancel_futures=True)

@@ -78,7 +78,7 @@ def add_commands(subparsers: Any) -> None:
         "--targets",
         nargs="+",
         default=None,
-        help="categories to search; none: the demo's choice of --num-queries targets",
+        help="categories or phrases to search; none: the demo's choice of --num-queries targets",
     )
     p.add_argument("--num-queries", type=int, default=3, help="how many targets when --targets is not given")
     p.add_argument("--time-limit-s", type=float, default=300.0, help="sim-time limit of each query")

@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from sage.demo import pick_targets, run_demo
+from sage.demo import map_targets, pick_targets, run_demo
 from sage.runner import SyncRunner
 from sage.scenes.generator import generate_scene
 from sage.stack import StackConfig, build_cores
@@ -118,14 +118,11 @@ def run_parity(
     time_scale: float = 2.0,
     print_fn: PrintFn = print,
 ) -> ParityReport:
-    """Run ``targets`` (default: the demo's choice) in the runner, then as processes; see the module docstring."""
+    """Run ``targets`` (categories or phrases; default: the demo's choice) in the runner, then as
+    processes; see the module docstring."""
     scene = generate_scene(scene_seed)
     queries = list(targets) if targets else pick_targets(scene, num_queries)
-    missing = [t for t in queries if t not in scene.categories()]
-    if missing:
-        raise ValueError(
-            f"scene {scene.name} has no {', '.join(missing)}; it has {', '.join(scene.categories())}"
-        )
+    mappings = map_targets(queries, scene)
 
     print_fn(f"synchronous runner: {', '.join(queries)} in {scene.name}")
     started = time.monotonic()
@@ -133,7 +130,9 @@ def run_parity(
     runner = SyncRunner(cores)
     synchronous = []
     for prompt in queries:
-        judgement = judge_run(runner.run_query(prompt, time_limit_s=time_limit_s), prompt, cores.sim)
+        judgement = judge_run(
+            runner.run_query(prompt, time_limit_s=time_limit_s), mappings[prompt], cores.sim
+        )
         synchronous.append(ModeResult.of(judgement.to_json()))
         print_fn(
             f"  {prompt!r}: {judgement.outcome}, path {judgement.path_length_m:.1f} m, SPL {judgement.spl:.2f}"

@@ -69,6 +69,9 @@ def owners(args: argparse.Namespace) -> int:
         key("alive/**"), lambda s: seen["tokens"].append(str(s.key_expr)), history=True
     )
     memory.liveliness().declare_token(key("alive/memory/real"))
+    deadline = time.monotonic() + 30.0
+    while key("alive/memory/real") not in seen["tokens"] and time.monotonic() < deadline:
+        time.sleep(0.05)  # the owners' own token has gone round the router
     print("ready", flush=True)
     while not args.until.exists():
         time.sleep(0.1)

@@ -88,7 +88,19 @@ def stack(module_processes: Processes, tmp_path_factory: pytest.TempPathFactory)
         env[f"SAGE_{name.upper()}__METRICS_PORT"] = str(ports[name][0])
     module_processes.start(
         "sage-up",
-        [PYTHON, "-m", "sage", "up", *STACK_SERVICES, "--router", router, "--log-dir", str(log_dir)],
+        [
+            PYTHON,
+            "-m",
+            "sage",
+            "up",
+            *STACK_SERVICES,
+            "--router",
+            router,
+            "--log-dir",
+            str(log_dir),
+            "--run-dir",
+            str(log_dir.parent / "run"),
+        ],  # snapshots and secrets outside the repository
         env,
         stop_signal=signal.SIGINT,  # `sage up` stops its services on Ctrl-C
     )

@@ -45,6 +45,9 @@ def test_defaults_of_the_stack_commands() -> None:
             "config_dir": None,
             "log_dir": None,
             "duration_s": None,
+            "run_dir": "runs/up",
+            "no_snapshots": False,
+            "access_control": False,
         }.items()
     )
     demo = parse("demo")
