@@ -45,13 +45,13 @@ import numpy as np
 
 from sage.common.geometry.camera import backproject
 from sage.common.geometry.frames import camera_to_map, rigid_inverse
-from sage.common.geometry.rgbd import check_rgbd
 from sage.common.schemas import MAX_PROMPT_CHARS
 from sage.common.sim_truth import SimTruth
 from sage.services.memory.association import associate
 from sage.services.memory.clustering import extract_clusters, semantic_groups
 from sage.services.memory.config import MemoryConfig
 from sage.services.memory.embedding import MemoryEmbeddingBackend, SegmentSet
+from sage.services.memory.inputs import check_segments, normalised_query, validate_frame
 from sage.services.memory.keyframes import KeyframeGate
 from sage.services.memory.regions import RegionDictionary
 from sage.services.memory.results import IntegrateResult, MemoryNode, MemoryStats, QueryResult
@@ -113,7 +113,7 @@ class MemoryCore:
         ``rgb`` uint8 HxWx3; ``depth`` float32 metres (0, NaN or inf: no return) or uint16 in units of
         ``1 / tsdf.depth_units_per_m`` m; ``K`` float64 3x3; ``T_map_cam`` float64 4x4 camera-to-map.
         """
-        depth_m = self._validate_frame(rgb, depth, K, T_map_cam, stamp_s, truth)
+        depth_m = validate_frame(self._config.tsdf, rgb, depth, K, T_map_cam, stamp_s, truth)
         self._counters["frames_received"] += 1
         self._stamp_s = max(self._stamp_s, float(stamp_s))
         rejection = self._keyframes.rejection(T_map_cam)
@@ -127,7 +127,7 @@ class MemoryCore:
             return IntegrateResult(False, reason, blocks_used=self._volume.blocks_used)
         truth = truth if self._embedder.reads_truth else None  # a real backend never sees the truth
         segments = self._embedder.segment(rgb, depth_m, K, truth)  # before any change: it may refuse
-        self._check_segments(segments, depth_m.shape)
+        check_segments(segments, depth_m.shape, self._regions.dim)
         volume = self._volume.integrate(depth_m, K, rigid_inverse(T_map_cam))
         self._counters["blocks_dropped"] += volume.blocks_dropped
         new_regions, fused_regions = self._update_semantics(depth_m, K, T_map_cam, segments)
@@ -221,7 +221,7 @@ class MemoryCore:
         k = cfg.top_k if top_k is None else top_k
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 1 <= k <= cfg.max_top_k:
             raise ValueError(f"top_k must be an integer in 1..{cfg.max_top_k}, got {top_k!r}")
-        query = self._check_embedding(text_embedding)
+        query = normalised_query(text_embedding, self._regions.dim)
 
         n_regions = self._regions.count
         similarity = self._regions.similarity(query)
@@ -452,67 +452,6 @@ class MemoryCore:
             self._keyframes_at_snapshot = self._counters["keyframes_integrated"]
             self._changed_since_snapshot = False
             self._snapshot_now = False
-
-    # ------------------------------------------------------------------ validation
-
-    def _validate_frame(
-        self,
-        rgb: np.ndarray,
-        depth: np.ndarray,
-        K: np.ndarray,
-        T_map_cam: np.ndarray,
-        stamp_s: float,
-        truth: SimTruth | None,
-    ) -> np.ndarray:
-        """Check a frame at the boundary (:func:`check_rgbd`, the stamp, the truth's type); returns depth
-        in metres with non-finite and out-of-range returns set to 0."""
-        if truth is not None and not isinstance(truth, SimTruth):
-            raise ValueError(f"truth must be a SimTruth or None, got {type(truth).__name__}")
-        cfg = self._config.tsdf
-        depth_m = check_rgbd(
-            rgb,
-            depth,
-            K,
-            T_map_cam,
-            None if truth is None else truth.instance_ids,
-            depth_units_per_m=cfg.depth_units_per_m,
-        )
-        if (
-            isinstance(stamp_s, bool)
-            or not isinstance(stamp_s, int | float)
-            or not math.isfinite(stamp_s)
-            or stamp_s < 0
-        ):
-            raise ValueError(f"stamp_s must be a finite number >= 0, got {stamp_s!r}")
-        depth_m = np.where(np.isfinite(depth_m), depth_m, 0.0).astype(np.float32)
-        depth_m[(depth_m < cfg.depth_min_m) | (depth_m > cfg.depth_max_m)] = 0.0
-        return depth_m
-
-    def _check_segments(self, segments: SegmentSet, shape: tuple[int, ...]) -> None:
-        if not isinstance(segments, SegmentSet):
-            raise TypeError(f"the embedding backend returned {type(segments).__name__}, not a SegmentSet")
-        if segments.segment_ids.shape != shape:
-            raise ValueError(
-                f"the embedding backend's segment image is {segments.segment_ids.shape}, the frame {shape}"
-            )
-        if segments.count and segments.embeddings.shape[1] != self._regions.dim:
-            raise ValueError(
-                f"the embedding backend returned {segments.embeddings.shape[1]}-d embeddings, the memory holds "
-                f"{self._regions.dim}-d ones"
-            )
-
-    def _check_embedding(self, embedding: np.ndarray) -> np.ndarray:
-        dim = self._regions.dim
-        if not isinstance(embedding, np.ndarray) or embedding.dtype not in (np.float32, np.float64):
-            raise ValueError(
-                f"the query embedding must be a float32 array, got {getattr(embedding, 'dtype', type(embedding))}"
-            )
-        if embedding.shape != (dim,):
-            raise ValueError(f"the query embedding must have shape ({dim},), got {embedding.shape}")
-        norm = float(np.linalg.norm(embedding))
-        if not math.isfinite(norm) or norm < 1e-6:
-            raise ValueError("the query embedding must be finite and non-zero")
-        return (embedding / norm).astype(np.float32)
 
 
 def _majority_per_voxel(
