@@ -68,10 +68,24 @@ def owners(args: argparse.Namespace) -> int:
     coordinator.liveliness().declare_subscriber(
         key("alive/**"), lambda s: seen["tokens"].append(str(s.key_expr)), history=True
     )
-    memory.liveliness().declare_token(key("alive/memory/real"))
+    token = memory.liveliness().declare_token(key("alive/memory/real"))
+
+    def current_tokens() -> list[str]:
+        """The tokens alive now, asked of the router (a late subscriber's history can miss one)."""
+        replies = coordinator.liveliness().get(key("alive/**"), timeout=3.0)
+        return [str(r.ok.key_expr) for r in replies if r.ok is not None]
+
+    # The owners' own token must have gone round the router. One declared in the first moments of a
+    # session is sometimes lost on the way (seen about one run in three here), so it is declared again
+    # every 2 s until the coordinator's session sees it.
     deadline = time.monotonic() + 30.0
-    while key("alive/memory/real") not in seen["tokens"] and time.monotonic() < deadline:
-        time.sleep(0.05)  # the owners' own token has gone round the router
+    redeclare_at = time.monotonic() + 2.0
+    while key("alive/memory/real") not in seen["tokens"] + current_tokens() and time.monotonic() < deadline:
+        if time.monotonic() > redeclare_at:
+            token.undeclare()
+            token = memory.liveliness().declare_token(key("alive/memory/real"))
+            redeclare_at = time.monotonic() + 2.0
+        time.sleep(0.05)
     print("ready", flush=True)
     while not args.until.exists():
         time.sleep(0.1)
@@ -84,6 +98,7 @@ def owners(args: argparse.Namespace) -> int:
         "own_nav_call_served": served["nav/goto"] - served_before == 1 and own_nav == [True],
         "memory_query_replies": repliers,
         **seen,
+        "tokens": sorted(set(seen["tokens"]) | set(current_tokens())),
     }
     args.report.write_text(json.dumps(report))
     for s in (sim, memory, coordinator):
