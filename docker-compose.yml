@@ -12,6 +12,12 @@
 # tcp/127.0.0.1:7447 for `sage ping` and `sage search` from the host. Remote memory offload:
 # deploy/remote-memory/. Everything is explained in docs/operations.md.
 #
+# Access control: the one-shot `secrets` container (`sage secrets`) writes a password per identity and
+# the router's config with the stack's ACL (sage.access_control) into the `secrets` volume before the
+# router starts; the router asks every link for a user and password, and each container mounts only its
+# own folder of that volume (a volume subpath: Docker Engine 26 or newer). docs/operations.md,
+# "Access control".
+#
 # Each service is configured only through SAGE_<SERVICE>__<FIELD> variables (sage.common.config), which
 # the health check (`sage-healthcheck SERVICE`, deploy/healthcheck.py) reads as well. No SAGE service pins a
 # container name or a host port: replicas are told apart by their instance label (<hostname>-<pid>),
@@ -65,6 +71,8 @@ x-scorer-env: &scorer-env
   SAGE_SCORER__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
   SAGE_SCORER__METRICS_PORT: "9100"
   SAGE_SCORER__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
+  SAGE_SCORER__ZENOH__USER: scorer
+  SAGE_SCORER__ZENOH__PASSWORD_FILE: /etc/sage/secrets/password  # its own folder of the secrets volume
 
 x-detector-env: &detector-env
   SAGE_DETECTOR__ZENOH__MODE: client
@@ -72,6 +80,8 @@ x-detector-env: &detector-env
   SAGE_DETECTOR__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
   SAGE_DETECTOR__METRICS_PORT: "9100"
   SAGE_DETECTOR__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
+  SAGE_DETECTOR__ZENOH__USER: detector
+  SAGE_DETECTOR__ZENOH__PASSWORD_FILE: /etc/sage/secrets/password  # its own folder of the secrets volume
 
 # The models of the gpu profile, shared by its services and by models-check, which checks them first.
 x-scorer-gpu-models: &scorer-gpu-models
@@ -89,15 +99,35 @@ x-memory-env: &memory-env
   SAGE_MEMORY__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
   SAGE_MEMORY__METRICS_PORT: "9100"
   SAGE_MEMORY__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
+  SAGE_MEMORY__ZENOH__USER: memory
+  SAGE_MEMORY__ZENOH__PASSWORD_FILE: /etc/sage/secrets/password  # its own folder of the secrets volume
   SAGE_MEMORY__SNAPSHOT__DIRECTORY: /var/lib/sage/memory
 
 services:
+  # Writes the stack's credentials and the router's config once (kept on later runs), then exits.
+  secrets:
+    image: sage:cpu
+    build: *sage-build
+    restart: "no"
+    command:
+      - secrets
+      - /var/lib/sage/secrets
+      - --listen
+      - tcp/0.0.0.0:7447
+      - --router-sees
+      - /etc/sage/secrets
+    volumes: ["secrets:/var/lib/sage/secrets"]
+
   zenoh:
     image: eclipse/zenoh:1.10.2
     restart: unless-stopped
-    # The REST plugin answers the health check only, on the container's loopback.
-    command: ["-c", "/etc/zenoh/router.json5", "--rest-http-port", "127.0.0.1:8000"]
-    volumes: ["./deploy/zenoh/router.json5:/etc/zenoh/router.json5:ro"]
+    depends_on:
+      secrets: { condition: service_completed_successfully }
+    # The config is the one `sage secrets` wrote: listen, password dictionary, the stack's ACL. The REST
+    # plugin answers the health check only, on the container's loopback.
+    command: ["-c", "/etc/sage/secrets/router.json5", "--rest-http-port", "127.0.0.1:8000"]
+    volumes:
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: router } }
     ports: ["127.0.0.1:7447:7447"]
     healthcheck:
       test: ["CMD", "wget", "-q", "-O", "/dev/null", "http://127.0.0.1:8000/@/*/router"]
@@ -114,7 +144,11 @@ services:
       SAGE_SIM__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
       SAGE_SIM__METRICS_PORT: "9100"
       SAGE_SIM__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
+      SAGE_SIM__ZENOH__USER: sim
+      SAGE_SIM__ZENOH__PASSWORD_FILE: /etc/sage/secrets/password  # its own folder of the secrets volume
       SAGE_SIM__SCENE_SEED: ${SAGE_SCENE_SEED:-1}
+    volumes:
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: sim } }
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "sim"] }
 
   coordinator:
@@ -126,6 +160,10 @@ services:
       SAGE_COORDINATOR__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
       SAGE_COORDINATOR__METRICS_PORT: "9100"
       SAGE_COORDINATOR__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
+      SAGE_COORDINATOR__ZENOH__USER: coordinator
+      SAGE_COORDINATOR__ZENOH__PASSWORD_FILE: /etc/sage/secrets/password  # its own folder of the secrets volume
+    volumes:
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: coordinator } }
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "coordinator"] }
 
   # -- profile cpu: the perception services on their sim backends (the default config) ---------------
@@ -134,6 +172,8 @@ services:
     profiles: [cpu]
     command: ["run", "scorer"]
     environment: *scorer-env
+    volumes:
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: scorer } }
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "scorer"] }
 
   detector:
@@ -141,6 +181,8 @@ services:
     profiles: [cpu]
     command: ["run", "detector"]
     environment: *detector-env
+    volumes:
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: detector } }
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "detector"] }
 
   memory:
@@ -148,7 +190,9 @@ services:
     profiles: [cpu]
     command: ["run", "memory"]
     environment: *memory-env
-    volumes: ["memory-data:/var/lib/sage/memory"]
+    volumes:
+      - memory-data:/var/lib/sage/memory
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: memory } }
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "memory"] }
 
   # -- profile gpu: the real models on an NVIDIA GPU ------------------------------------------------
@@ -175,6 +219,9 @@ services:
     environment:
       <<: [*scorer-env, *scorer-gpu-models]
       SAGE_SCORER__DEVICE: cuda
+    volumes:
+      - ./models:/models:ro
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: scorer } }
     networks: { default: { aliases: [scorer] } }
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "scorer"] }
 
@@ -186,6 +233,9 @@ services:
     environment:
       <<: [*detector-env, *detector-gpu-models]
       SAGE_DETECTOR__DEVICE: cuda
+    volumes:
+      - ./models:/models:ro
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: detector } }
     networks: { default: { aliases: [detector] } }
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "detector"] }
 
@@ -196,7 +246,10 @@ services:
     environment:
       <<: *memory-env
       SAGE_MEMORY__DEVICE: "CUDA:0"
-    volumes: ["./models:/models:ro", "memory-data:/var/lib/sage/memory"]
+    volumes:
+      - ./models:/models:ro
+      - memory-data:/var/lib/sage/memory
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: memory } }
     networks: { default: { aliases: [memory] } }
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "memory"] }
 
@@ -212,6 +265,10 @@ services:
     environment:
       SAGE_CONNECT: tcp/zenoh:7447
       SAGE_ROBOT: ${SAGE_ROBOT_ID:-robot0}
+      SAGE_ZENOH_USER: operator  # people and their tools: memory/{clear,save,load}, search/*
+      SAGE_ZENOH_PASSWORD_FILE: /etc/sage/secrets/password
+    volumes:
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: operator } }
     command: ["ping"]
 
   # -- profile gpu: the GPU's own figures (memory, utilisation, power) for the dashboard's GPU row ----
@@ -267,6 +324,7 @@ services:
       retries: 6
 
 volumes:
+  secrets:  # written by the secrets container: a folder per identity, and the router's
   memory-data:
   prometheus-data:
   grafana-data:

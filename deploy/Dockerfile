@@ -65,7 +65,8 @@ LABEL org.opencontainers.image.title="sage" \
 # --no-deps: the dependencies are in place (and the cuda variant swapped open3d-cpu for open3d).
 RUN --mount=type=bind,from=wheel,source=/wheels,target=/wheels pip install --no-deps /wheels/*.whl \
     && useradd --system --uid 10001 --create-home --home-dir /var/lib/sage sage \
-    && mkdir -p /var/lib/sage/memory && chown sage:sage /var/lib/sage/memory
+    && mkdir -p /var/lib/sage/memory /var/lib/sage/secrets \
+    && chown sage:sage /var/lib/sage/memory /var/lib/sage/secrets && chmod 700 /var/lib/sage/secrets
 # `sage-healthcheck SERVICE`: the compose health checks (liveliness token plus health query over Zenoh).
 COPY --chmod=755 deploy/healthcheck.py /usr/local/bin/sage-healthcheck
 USER sage

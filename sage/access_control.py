@@ -99,16 +99,25 @@ def access_control(usernames: Mapping[str, str] | None = None) -> dict[str, Any]
 
 @dataclass(frozen=True)
 class Credentials:
-    """Where one stack's credentials lie: the router's dictionary and one password file per identity."""
+    """Where one stack's credentials lie: a folder per identity and one for the router.
+
+    ``IDENTITY/password`` is that identity's alone and ``router/`` holds the router's dictionary and
+    config, so a container can mount just its own folder (docker-compose.yml mounts the secrets volume
+    with a ``subpath`` per service): a compromised detector cannot read the operator's password.
+    """
 
     folder: Path
 
     @property
+    def router_folder(self) -> Path:
+        return self.folder / "router"
+
+    @property
     def dictionary(self) -> Path:
-        return self.folder / "users.txt"
+        return self.router_folder / "users.txt"
 
     def password_file(self, identity: str) -> Path:
-        return self.folder / f"{identity}.password"
+        return self.folder / identity / "password"
 
     def env(self, identity: str, prefix: str) -> dict[str, str]:
         """The ``SAGE_<PREFIX>__ZENOH__{USER,PASSWORD_FILE}`` variables of ``identity``."""
@@ -119,34 +128,75 @@ class Credentials:
 
 
 def write_credentials(folder: Path, identities: Iterable[str] = IDENTITIES) -> Credentials:
-    """A random password per identity (``IDENTITY.password``) and the router's ``users.txt``, mode 600.
+    """A random password per identity (``IDENTITY/password``) and the router's ``router/users.txt``.
 
-    Passwords already in ``folder`` are kept, so services restarted later still log in.
+    Files are mode 600 and folders 700. Passwords already in ``folder`` are kept, so services
+    restarted later still log in.
     """
-    folder.mkdir(parents=True, exist_ok=True)
-    folder.chmod(0o700)
     credentials = Credentials(folder)
+    _private_folder(folder)
     lines = []
     for identity in identities:
         path = credentials.password_file(identity)
+        _private_folder(path.parent)
         if not path.is_file():
             _write_private(path, secrets.token_hex(24) + "\n")
         lines.append(f"{identity}:{path.read_text().strip()}\n")
+    _private_folder(credentials.router_folder)
     _write_private(credentials.dictionary, "".join(lines))
     return credentials
 
 
-def router_config(listen: list[str], credentials: Credentials, path: Path) -> Path:
-    """Write a router's Zenoh config with the dictionary and the ACL to ``path`` (JSON, valid JSON5)."""
+def router_config(listen: list[str], credentials: Credentials, seen_at: Path | None = None) -> Path:
+    """Write the router's Zenoh config with the dictionary and the ACL to ``router/router.json5``.
+
+    ``seen_at``: where the router process finds the router folder, if not where it is written (the
+    compose router mounts it at /etc/sage/secrets). The file is JSON, which is valid JSON5.
+    """
+    folder = credentials.router_folder if seen_at is None else seen_at
     config = {
         "mode": "router",
         "listen": {"endpoints": listen},
         "scouting": {"multicast": {"enabled": False}},
-        "transport": {"auth": {"usrpwd": {"dictionary_file": str(credentials.dictionary)}}},
+        "transport": {"auth": {"usrpwd": {"dictionary_file": str(folder / credentials.dictionary.name)}}},
         "access_control": access_control(),
     }
+    path = credentials.router_folder / "router.json5"
     _write_private(path, json.dumps(config, indent=2) + "\n")
     return path
+
+
+LINK_PLACEHOLDERS = ("@LINK_USER@", "@LINK_PASSWORD@")
+GATEWAY_IDENTITY = "memory"
+
+
+def gateway_config(template: Path, credentials: Credentials) -> Path:
+    """Write the remote-memory gateway's config with the credentials of its link to the stack's router.
+
+    The gateway (deploy/remote-memory/) is a second router that relays the memory host's traffic; the
+    stack's router authenticates it like any other link, as the memory: everything it relays is held to
+    what the memory owns twice, by the gateway's own ACL and by the stack's. Zenoh reads an outgoing
+    link's password only inline, so the rendered file (``gateway/zenoh-gateway.json5``, mode 600) holds
+    it, filled in from ``template`` (make-certs.sh's output, with ``@LINK_USER@`` and ``@LINK_PASSWORD@``).
+    """
+    text = template.read_text()
+    missing = [p for p in LINK_PLACEHOLDERS if p not in text]
+    if missing:
+        raise ValueError(
+            f"{template} has no {' or '.join(missing)}: it was rendered by an older make-certs.sh; "
+            "run deploy/remote-memory/make-certs.sh -f again"
+        )
+    password = credentials.password_file(GATEWAY_IDENTITY).read_text().strip()
+    text = text.replace("@LINK_USER@", GATEWAY_IDENTITY).replace("@LINK_PASSWORD@", password)
+    path = credentials.folder / "gateway" / "zenoh-gateway.json5"
+    _private_folder(path.parent)
+    _write_private(path, text)
+    return path
+
+
+def _private_folder(path: Path) -> None:
+    path.mkdir(parents=True, exist_ok=True)
+    path.chmod(0o700)
 
 
 def _write_private(path: Path, text: str) -> None:

@@ -27,7 +27,7 @@ from pathlib import Path
 import yaml
 
 from sage.access_control import Credentials, router_config
-from sage.common.config import load_config
+from sage.common.config import env_prefix, load_config
 from sage.services.coordinator.config import CoordinatorServiceConfig
 from sage.shared_quantities import check_shared_quantities
 
@@ -146,7 +146,7 @@ def wait_for_endpoint(endpoint: str, group: ProcessGroup, timeout_s: float = 60.
 def service_env(router: str, robot_id: str, name: str, extra: dict[str, str] | None = None) -> dict[str, str]:
     """Environment that points service ``name`` at the router (config overrides, see sage.common.config)."""
     env = dict(os.environ)
-    prefix = f"SAGE_{name.upper()}__"
+    prefix = env_prefix(name)
     env[prefix + "ZENOH__MODE"] = "client"
     env[prefix + "ZENOH__CONNECT"] = f'["{router}"]'
     env[prefix + "ROBOT_ID"] = robot_id
@@ -178,8 +178,8 @@ def start_stack(
         default_snapshot_dir(envs["memory"], files["memory"], snapshot_dir)
     if credentials is not None:
         for name in services:
-            envs[name].update(credentials.env(name, f"SAGE_{name.upper()}__"))
-    if "sim" in services and "coordinator" in services:
+            envs[name].update(credentials.env(name, env_prefix(name)))
+    if "coordinator" in services and any(name in services for name in SIMULATORS):
         check_stack_configs(files, envs)
     group = ProcessGroup()
     if log_dir is not None:
@@ -188,7 +188,7 @@ def start_stack(
     env["SAGE_ROUTER__ZENOH__LISTEN"] = f'["{router}"]'
     env["SAGE_ROUTER__ROBOT_ID"] = robot_id
     if credentials is not None:
-        config = router_config([router], credentials, credentials.folder / "router.json5")
+        config = router_config([router], credentials)
         env["SAGE_ROUTER__ZENOH__CONFIG_FILE"] = str(config)
     group.start("router", ["router"], env, log_dir)
     wait_for_endpoint(router, group)
@@ -219,12 +219,18 @@ def config_file(config_dir: Path | None, name: str) -> Path | None:
     return path if path is not None and path.is_file() else None
 
 
-def check_stack_configs(files: dict[str, Path | None], envs: dict[str, dict[str, str]]) -> None:
-    """Load the sim's and the coordinator's effective configs as their processes will and compare them."""
-    from sage.services.sim.adapter import SimServiceConfig  # loads Open3D: only when a stack starts
+SIMULATORS = ("sim", "robot-double")
+"""Services that run the simulator core (``sim`` config section): each must agree with the coordinator."""
 
-    sim = load_config(SimServiceConfig, "sim", files["sim"], environ=envs["sim"])
+
+def check_stack_configs(files: dict[str, Path | None], envs: dict[str, dict[str, str]]) -> None:
+    """Load each simulator's and the coordinator's effective configs as their processes will and compare them."""
+    from sage.registry import service_class  # the simulators load Open3D: only when a stack starts
+
     coordinator = load_config(
         CoordinatorServiceConfig, "coordinator", files["coordinator"], environ=envs["coordinator"]
     )
-    check_shared_quantities(sim.sim, coordinator.coordinator)
+    for name in SIMULATORS:
+        if name in files:
+            sim = load_config(service_class(name).config_model, name, files[name], environ=envs[name])
+            check_shared_quantities(sim.sim, coordinator.coordinator)  # type: ignore[attr-defined]

@@ -6,11 +6,28 @@
 # Needs deploy/remote-memory/secrets/robot/ from make-certs.sh (docs/operations.md, "Remote memory").
 # Paths are relative to the project folder (the folder of the first file, docker-compose.yml).
 services:
+  # `sage secrets` also renders the gateway's config: make-certs.sh's, plus the credentials with which
+  # the gateway logs in to the stack's router (as the memory).
+  secrets:
+    command:
+      - secrets
+      - /var/lib/sage/secrets
+      - --listen
+      - tcp/0.0.0.0:7447
+      - --router-sees
+      - /etc/sage/secrets
+      - --gateway-template
+      - /etc/sage/gateway-template.json5
+    # The file alone (mode 644): make-certs.sh's robot/ folder is mode 700, closed to the sage user.
+    volumes: ["./deploy/remote-memory/secrets/robot/zenoh-gateway.json5:/etc/sage/gateway-template.json5:ro"]
+
   zenoh-gateway:
     image: eclipse/zenoh:1.10.2
     restart: unless-stopped
-    command: ["-c", "/etc/sage/tls/zenoh-gateway.json5", "--rest-http-port", "127.0.0.1:8000"]
-    volumes: ["./deploy/remote-memory/secrets/robot:/etc/sage/tls:ro"]
+    command: ["-c", "/etc/sage/secrets/zenoh-gateway.json5", "--rest-http-port", "127.0.0.1:8000"]
+    volumes:
+      - ./deploy/remote-memory/secrets/robot:/etc/sage/tls:ro  # certificate, key, the memory host's password
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: gateway } }
     ports: ["${SAGE_GATEWAY_PORT:-7448}:7448"]
     depends_on:
       zenoh: { condition: service_healthy }

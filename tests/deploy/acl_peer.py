@@ -33,7 +33,7 @@ def key(suffix: str) -> str:
 
 
 def session(endpoint: str, user: str | None, credentials: Path | None) -> zenoh.Session:
-    password_file = str(credentials / f"{user}.password") if user and credentials else None
+    password_file = str(credentials / user / "password") if user and credentials else None
     config = zenoh_config(
         ZenohConfig(mode="client", connect=[endpoint], user=user, password_file=password_file)
     )

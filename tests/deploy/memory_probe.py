@@ -4,6 +4,8 @@
     python tests/deploy/memory_probe.py --connect tcp/127.0.0.1:7447 query bed --top-k 5
     python tests/deploy/memory_probe.py --connect tcp/127.0.0.1:7447 rtt --count 7
 
+It logs in as $SAGE_ZENOH_USER with $SAGE_ZENOH_PASSWORD_FILE when they are set, like the sage commands.
+
 ``rtt`` times ``memory/stats`` round trips (the smallest request the memory answers) and prints their
 median, so a test can see the latency of the link to a remote memory.
 """
@@ -12,11 +14,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
 from collections.abc import Sequence
 
+from sage.commands.options import PASSWORD_FILE_VARIABLE, USER_VARIABLE
 from sage.common.config import ZenohConfig
 from sage.common.schemas import Empty, MemoryQuery, MemoryReply, MemoryStats
 from sage.common.transport import Transport, open_session
@@ -36,7 +40,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     rtt.add_argument("--count", type=int, default=7)
     args = parser.parse_args(argv)
 
-    session = open_session(ZenohConfig(mode="client", connect=[args.connect]))
+    user, password_file = os.environ.get(USER_VARIABLE), os.environ.get(PASSWORD_FILE_VARIABLE)
+    session = open_session(
+        ZenohConfig(
+            mode="client", connect=[args.connect], user=user or None, password_file=password_file or None
+        )
+    )
     try:
         transport = Transport(session, args.robot)
         if args.command == "stats":

@@ -35,7 +35,7 @@ def test_guarded_actions_are_refused_to_strangers_and_to_other_identities(
     robot, outside = two_hosts
     router = f"tcp/{ROBOT_ADDRESS}:7447"
     credentials = write_credentials(tmp_path / "secrets")
-    config = router_config([router], credentials, tmp_path / "secrets" / "router.json5")
+    config = router_config([router], credentials)
     env = dict(
         os.environ,
         SAGE_ROUTER__ZENOH__CONFIG_FILE=str(config),

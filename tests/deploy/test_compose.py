@@ -13,6 +13,7 @@ import json
 import os
 import re
 import subprocess
+import sys
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -118,8 +119,89 @@ def test_services_reach_the_router_by_name(compose_bin: str) -> None:
             assert connect == ["tcp/zenoh:7447"], compose_name
             assert svc["depends_on"]["zenoh"]["condition"] == "service_healthy"
     router = model(compose_bin, ["docker-compose.yml"], "cpu")["services"]["zenoh"]
-    assert "/etc/zenoh/router.json5" in router["command"]
     assert router["ports"][0]["host_ip"] == "127.0.0.1", "the router is published on the host's loopback only"
+
+
+# -- access control: the secrets volume --------------------------------------------------------------------
+
+SECRETS_MOUNT = "/etc/sage/secrets"
+
+
+def secret_folders(svc: dict[str, Any]) -> list[str]:
+    """The folders of the secrets volume a container mounts (each must be a subpath: never the whole)."""
+    mounts = [
+        v for v in svc.get("volumes", []) if v.get("source") == "secrets" and v["target"] == SECRETS_MOUNT
+    ]
+    for mount in mounts:
+        assert mount["read_only"], "a service reads its secrets, never writes them"
+    return [m.get("volume", {}).get("subpath", "(the whole volume)") for m in mounts]
+
+
+@pytest.mark.parametrize(
+    ("files", "profile"), COMBINATIONS[:4], ids=lambda v: v if isinstance(v, str) else "+".join(v)
+)
+def test_every_service_logs_in_as_itself_with_its_own_secret_only(
+    compose_bin: str, files: list[str], profile: str
+) -> None:
+    services = model(compose_bin, files, profile)["services"]
+    for compose_name, svc in sage_services({"services": services}).items():
+        name = sage_name(svc)
+        env, prefix = svc["environment"], f"SAGE_{name.upper()}__ZENOH__"
+        assert env[prefix + "USER"] == name, compose_name
+        assert env[prefix + "PASSWORD_FILE"] == f"{SECRETS_MOUNT}/password", compose_name
+        assert secret_folders(svc) == [name], f"{compose_name} must mount its own folder of the secrets only"
+    router = services["zenoh"]
+    assert secret_folders(router) == ["router"]
+    assert f"{SECRETS_MOUNT}/router.json5" in router["command"]
+    assert router["depends_on"]["secrets"]["condition"] == "service_completed_successfully"
+    writer = services["secrets"]
+    assert writer["restart"] == "no" and writer["image"] == "sage:cpu"
+    (volume,) = [v for v in writer["volumes"] if v.get("source") == "secrets"]
+    assert "subpath" not in volume.get("volume", {}) and not volume.get("read_only")
+    assert writer["command"][:2] == ["secrets", volume["target"]]
+    dockerfile = (REPO / "deploy/Dockerfile").read_text()
+    assert f"chown sage:sage /var/lib/sage/memory {volume['target']}" in dockerfile, (
+        "the sage user must own the folder, so that a new volume mounted there is writable"
+    )
+
+
+def test_the_secrets_container_writes_what_the_router_and_the_services_mount(
+    compose_bin: str, tmp_path: Path
+) -> None:
+    """`sage secrets` run with the compose command's own arguments, into a folder standing for the volume."""
+    services = model(compose_bin, ["docker-compose.yml", ROBOT_OVERRIDE], "cpu")["services"]
+    command = services["secrets"]["command"]
+    assert command[0] == "secrets"
+    volume = command[1]
+    template = tmp_path / "gateway-template.json5"
+    template.write_text((REPO / "deploy/remote-memory/zenoh-gateway.json5").read_text())
+    args = [str(tmp_path / "volume") if a == volume else a for a in command[1:]]
+    args = [str(template) if a.endswith("gateway-template.json5") else a for a in args]
+    result = subprocess.run(
+        [sys.executable, "-m", "sage", "secrets", *args, "--json"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    volume_root = tmp_path / "volume"
+    mounted = {f for svc in services.values() for f in secret_folders(svc)}
+    assert mounted <= {p.name for p in volume_root.iterdir()}, "every mounted folder is written"
+    router = json.loads((volume_root / "router" / "router.json5").read_text())
+    assert router["transport"]["auth"]["usrpwd"]["dictionary_file"] == f"{SECRETS_MOUNT}/users.txt"
+    assert router["listen"]["endpoints"] == ["tcp/0.0.0.0:7447"]
+    users = {
+        line.partition(":")[0] for line in (volume_root / "router" / "users.txt").read_text().splitlines()
+    }
+    identities = {sage_name(s) for s in sage_services({"services": services}).values()} | {"operator"}
+    assert identities <= users
+    gateway_text = (volume_root / "gateway" / "zenoh-gateway.json5").read_text()
+    memory_password = (volume_root / "memory" / "password").read_text().strip()
+    assert f'password: "{memory_password}"' in gateway_text and 'user: "memory"' in gateway_text
+    gateway = services["zenoh-gateway"]
+    assert secret_folders(gateway) == ["gateway"]
+    assert f"{SECRETS_MOUNT}/zenoh-gateway.json5" in gateway["command"]
 
 
 @pytest.mark.parametrize(("profile", "detector"), [("cpu", "detector"), ("gpu", "detector-gpu")])
@@ -199,9 +281,10 @@ def test_robot_override_swaps_the_memory_for_a_tls_gateway(compose_bin: str, pro
     assert not [n for n, s in sage_services({"services": services}).items() if sage_name(s) == "memory"]
     gateway = services["zenoh-gateway"]
     assert [p["target"] for p in gateway["ports"]] == [7448]
-    (secrets,) = gateway["volumes"]
-    assert Path(secrets["source"]) == REPO / "deploy/remote-memory/secrets/robot" and secrets["read_only"]
-    assert "/etc/sage/tls/zenoh-gateway.json5" in gateway["command"]
+    (tls,) = [v for v in gateway["volumes"] if v["target"] == "/etc/sage/tls"]
+    assert Path(tls["source"]) == REPO / "deploy/remote-memory/secrets/robot" and tls["read_only"]
+    (template,) = [v for v in services["secrets"]["volumes"] if v["type"] == "bind"]
+    assert Path(template["source"]) == REPO / "deploy/remote-memory/secrets/robot/zenoh-gateway.json5"
 
 
 def test_memory_host_joins_through_its_zenoh_file(compose_bin: str) -> None:
@@ -217,8 +300,18 @@ def test_memory_host_joins_through_its_zenoh_file(compose_bin: str) -> None:
 
 # -- what a plain `docker compose up` starts (.env) --------------------------------------------------------
 
-CPU_STACK = {"zenoh", "sim", "scorer", "detector", "memory", "coordinator", "prometheus", "grafana"}
-GPU_STACK = {"zenoh", "sim", "scorer-gpu", "detector-gpu", "memory-gpu", "coordinator"}
+CPU_STACK = {
+    "secrets",
+    "zenoh",
+    "sim",
+    "scorer",
+    "detector",
+    "memory",
+    "coordinator",
+    "prometheus",
+    "grafana",
+}
+GPU_STACK = {"secrets", "zenoh", "sim", "scorer-gpu", "detector-gpu", "memory-gpu", "coordinator"}
 GPU_STACK |= {"prometheus", "grafana", "dcgm-exporter", "models-check"}
 
 
@@ -295,6 +388,9 @@ def test_the_command_line_container_reaches_the_stack(compose_bin: str) -> None:
     cli = plain_up(compose_bin, COMPOSE_PROFILES="cli")["services"]["sage"]
     assert cli["image"] == "sage:cpu" and cli.get("entrypoint") is None, "the image's entrypoint is `sage`"
     assert cli["environment"]["SAGE_CONNECT"] == "tcp/zenoh:7447"
+    assert cli["environment"]["SAGE_ZENOH_USER"] == "operator"
+    assert cli["environment"]["SAGE_ZENOH_PASSWORD_FILE"] == f"{SECRETS_MOUNT}/password"
+    assert secret_folders(cli) == ["operator"]
     assert cli["depends_on"]["zenoh"]["condition"] == "service_healthy"
     assert 'ENTRYPOINT ["sage"]' in (REPO / "deploy/Dockerfile").read_text()
 

@@ -37,13 +37,21 @@ from deploy_support import (
 )
 from prometheus_client.parser import text_string_to_metric_families
 
-from sage.access_control import access_control
+from sage.access_control import (
+    LINK_PLACEHOLDERS,
+    access_control,
+    gateway_config,
+    router_config,
+    write_credentials,
+)
+from sage.access_control import Credentials as StackCredentials
 from sage.common.config import ZenohConfig
 from sage.common.transport import free_tcp_port, zenoh_config
 
 REMOTE = REPO / "deploy" / "remote-memory"
 MAKE_CERTS = REMOTE / "make-certs.sh"
-ZENOH_FILES = [REPO / "deploy" / "zenoh" / "router.json5", *sorted(REMOTE.glob("*.json5"))]
+ZENOH_FILES = sorted(REMOTE.glob("*.json5"))
+LINK = set(LINK_PLACEHOLDERS)
 
 
 @dataclass(frozen=True)
@@ -119,8 +127,9 @@ def test_make_certs_writes_a_ca_a_gateway_certificate_and_secrets(tmp_path: Path
     shipped = json.loads((REMOTE / "gateway-acl.json").read_text())
     assert shipped == access_control({"memory": "@USER@"}), "regenerate gateway-acl.json (docs/operations.md)"
     assert '"tls/robot.example:7448"' in memory
-    for rendered in ("memory-host/zenoh-memory.json5", "robot/zenoh-gateway.json5"):
-        assert not re.findall(r"@[A-Z_]+@", files[rendered].read_text()), (
+    for rendered, left in (("memory-host/zenoh-memory.json5", set()), ("robot/zenoh-gateway.json5", LINK)):
+        # the gateway's link credentials are the stack's, which `sage secrets` fills in (gateway_config)
+        assert set(re.findall(r"@[A-Z_]+@", files[rendered].read_text())) == left, (
             f"{rendered}: a field was not filled in"
         )
     kept = make_certs(tmp_path / "other", 7448, "robot.example", extra=("-k", str(tmp_path / "ca-key")))
@@ -186,23 +195,47 @@ def test_rendered_configs_load_and_keep_links_off_shared_memory(loopback_credent
 @dataclass
 class Gateway:
     internal: str
+    stack: StackCredentials
     sessions: list[zenoh.Session]
+
+    def robot_session(self, identity: str) -> zenoh.Session:
+        """A session on the stack's router logged in as one of the stack's identities."""
+        session = zenoh.open(
+            zenoh_config(
+                ZenohConfig(
+                    mode="client",
+                    connect=[self.internal],
+                    user=identity,
+                    password_file=str(self.stack.password_file(identity)),
+                )
+            )
+        )
+        self.sessions.append(session)
+        return session
 
 
 @pytest.fixture
-def gateway(loopback_credentials: Credentials) -> Iterator[Gateway]:
-    """The stack's router (no credentials) and the TLS gateway in front of it, as Zenoh sessions."""
+def gateway(loopback_credentials: Credentials, tmp_path: Path) -> Iterator[Gateway]:
+    """The stack's router (its passwords and ACL) and the TLS gateway in front of it, as Zenoh sessions.
+
+    The gateway's config is make-certs.sh's with the link credentials `sage secrets` fills in: it logs
+    in to the stack's router as the memory.
+    """
     internal = f"tcp/127.0.0.1:{free_tcp_port()}"
-    sessions = [zenoh.open(zenoh_config(ZenohConfig(mode="router", listen=[internal])))]
+    stack = write_credentials(tmp_path / "stack-secrets")
+    internal_cfg = ZenohConfig(
+        mode="router", config_file=str(router_config([internal], stack)), listen=[internal]
+    )
+    sessions = [zenoh.open(zenoh_config(internal_cfg))]
     gateway_cfg = ZenohConfig(
         mode="router",
-        config_file=str(loopback_credentials.gateway_config),
+        config_file=str(gateway_config(loopback_credentials.gateway_config, stack)),
         listen=[f"tls/127.0.0.1:{loopback_credentials.gateway_port}"],
         connect=[internal],
         shared_memory=False,
     )
     sessions.append(zenoh.open(zenoh_config(gateway_cfg)))
-    yield Gateway(internal, sessions)
+    yield Gateway(internal, stack, sessions)
     for session in reversed(sessions):
         session.close()
 
@@ -237,8 +270,7 @@ def memory_host_config(credentials: Credentials, tmp_path: Path, **replace: str)
 def test_memory_host_reaches_the_stack_through_the_gateway(
     gateway: Gateway, loopback_credentials: Credentials, tmp_path: Path
 ) -> None:
-    robot = zenoh.open(zenoh_config(ZenohConfig(mode="client", connect=[gateway.internal])))
-    gateway.sessions.append(robot)
+    robot = gateway.robot_session("coordinator")
     remote = zenoh.open(memory_host_config(loopback_credentials, tmp_path))
     gateway.sessions.append(remote)
     remote.declare_queryable("sage/robot0/memory/stats", lambda q: q.reply(q.key_expr, b"remote"))
@@ -253,8 +285,7 @@ def test_memory_host_reaches_the_stack_through_the_gateway(
 def test_the_memory_hosts_identity_opens_only_what_the_memory_owns(
     gateway: Gateway, loopback_credentials: Credentials, tmp_path: Path
 ) -> None:
-    robot = zenoh.open(zenoh_config(ZenohConfig(mode="client", connect=[gateway.internal])))
-    gateway.sessions.append(robot)
+    robot = gateway.robot_session("sim")  # the owner of nav/goto
     served: list[str] = []
     robot.declare_queryable(
         "sage/robot0/nav/goto", lambda q: (served.append("nav"), q.reply(q.key_expr, b""))
@@ -272,6 +303,31 @@ def test_the_memory_hosts_identity_opens_only_what_the_memory_owns(
     assert [r.ok for r in remote.get("sage/robot0/nav/goto", timeout=3.0) if r.ok] == []
     time.sleep(1.0)
     assert served == [] and prompts == [] and "sage/robot0/alive/detector/forged" not in tokens
+
+
+def test_the_gateway_must_log_in_to_the_stacks_router(
+    gateway: Gateway, loopback_credentials: Credentials, tmp_path: Path
+) -> None:
+    """make-certs.sh's file alone (no link credentials filled in) cannot join the stack's router."""
+    unrendered = ZenohConfig(
+        mode="router",
+        config_file=str(loopback_credentials.gateway_config),
+        listen=[f"tls/127.0.0.1:{free_tcp_port()}"],
+        connect=[gateway.internal],
+        shared_memory=False,
+    )
+    stranger = zenoh.open(zenoh_config(unrendered))
+    gateway.sessions.append(stranger)
+    time.sleep(2.0)
+    assert str(stranger.info.zid()) not in {str(z) for z in gateway.sessions[0].info.routers_zid()}
+    assert len(list(gateway.sessions[0].info.routers_zid())) == 1  # the rendered gateway only
+
+
+def test_gateway_config_needs_the_link_placeholders(tmp_path: Path) -> None:
+    template = tmp_path / "old.json5"
+    template.write_text('{ mode: "router" }')
+    with pytest.raises(ValueError, match=r"make-certs\.sh -f"):
+        gateway_config(template, write_credentials(tmp_path / "s"))
 
 
 def refusal(credentials: Credentials, case: str) -> tuple[str, str]:
@@ -347,7 +403,11 @@ def memory_frames_received(memory_host: Host, metrics_port: int) -> tuple[float,
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
 def test_memory_on_another_host_over_tls(
-    two_hosts: tuple[Host, Host], processes: Processes, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    two_hosts: tuple[Host, Host],
+    processes: Processes,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """The memory alone in its namespace, the rest in the robot's; only Zenoh over TLS (+ password) between.
 
@@ -367,6 +427,7 @@ def test_memory_on_another_host_over_tls(
         env[f"SAGE_{name.upper()}__METRICS_HOST"] = "127.0.0.1"
     env["SAGE_SIM__COMPRESSED_RATE_HZ"] = "2"  # what docker-compose.robot.yml sets for a remote memory
     robot_services = [s for s in STACK_SERVICES if s != "memory"]
+    run_dir = tmp_path / "robot-run"
     processes.start(
         "robot-stack",
         [
@@ -377,6 +438,9 @@ def test_memory_on_another_host_over_tls(
             *robot_services,
             "--router",
             router,
+            "--access-control",  # as the compose stack: passwords and the ACL on the robot's router
+            "--run-dir",
+            str(run_dir),
             "--log-dir",
             str(tmp_path / "robot-logs"),
         ],
@@ -384,11 +448,17 @@ def test_memory_on_another_host_over_tls(
         stop_signal=signal.SIGINT,
         netns=robot.netns,
     )
+    stack = StackCredentials(run_dir / "secrets")
+    wait_until(lambda: stack.dictionary.is_file(), 60, "sage up to write its credentials", processes.logs)
+    # what `sage secrets RUN_DIR/secrets --gateway-template ...` does: the gateway logs in as the memory
+    gateway_file = gateway_config(credentials.gateway_config, stack)
+    monkeypatch.setenv("SAGE_ZENOH_USER", "operator")  # the CLI and the probe below are operators
+    monkeypatch.setenv("SAGE_ZENOH_PASSWORD_FILE", str(stack.password_file("operator")))
     gateway_env = dict(
         os.environ,
         SAGE_ROUTER__INSTANCE="gateway",
         SAGE_ROUTER__METRICS_HOST="127.0.0.1",
-        SAGE_ROUTER__ZENOH__CONFIG_FILE=str(credentials.gateway_config),
+        SAGE_ROUTER__ZENOH__CONFIG_FILE=str(gateway_file),
         SAGE_ROUTER__ZENOH__LISTEN=json.dumps([f"tls/{ROBOT_ADDRESS}:{GATEWAY_PORT}"]),
         SAGE_ROUTER__ZENOH__CONNECT=json.dumps([router]),
         SAGE_ROUTER__ZENOH__SHARED_MEMORY="false",

@@ -40,8 +40,20 @@ def test_zenoh_accepts_the_router_config_and_the_secrets_are_private(tmp_path: P
     assert write_credentials(tmp_path / "secrets").password_file("memory").read_text() == first
     for path in (credentials.dictionary, credentials.password_file("operator")):
         assert stat.S_IMODE(path.stat().st_mode) == 0o600
+    for folder in (credentials.folder, credentials.router_folder, credentials.password_file("sim").parent):
+        assert stat.S_IMODE(folder.stat().st_mode) == 0o700
+    # one folder per identity: a container mounts its own only (docker-compose.yml's subpath mounts)
+    assert sorted(p.name for p in credentials.folder.iterdir()) == sorted([*IDENTITIES, "router"])
     assert len(credentials.dictionary.read_text().splitlines()) == len(IDENTITIES)
-    path = router_config([f"tcp/127.0.0.1:{free_tcp_port()}"], credentials, tmp_path / "router.json5")
+    path = router_config([f"tcp/127.0.0.1:{free_tcp_port()}"], credentials)
     config = zenoh.Config.from_file(str(path))
     assert json.loads(config.get_json("access_control/enabled")) is True
     zenoh.open(config).close()
+
+
+def test_a_containers_router_config_names_the_dictionary_where_it_is_mounted(tmp_path: Path) -> None:
+    credentials = write_credentials(tmp_path / "secrets")
+    path = router_config(["tcp/0.0.0.0:7447"], credentials, Path("/etc/sage/secrets"))
+    assert path == credentials.router_folder / "router.json5"
+    dictionary = json.loads(path.read_text())["transport"]["auth"]["usrpwd"]["dictionary_file"]
+    assert dictionary == "/etc/sage/secrets/users.txt"
