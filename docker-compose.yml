@@ -253,6 +253,49 @@ services:
     networks: { default: { aliases: [memory] } }
     healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "memory"] }
 
+  # -- profile ros2: the robot side of a ROS 2 robot (docs/robot.md) -------------------------------------
+  # The bridge reads the robot's topics and drives Nav2 in the simulator's place:
+  #   COMPOSE_PROFILES=cpu,ros2 docker compose up --scale sim=0
+  # with the robot's Zenoh (rmw_zenoh's router or zenoh-bridge-ros2dds) connected to this router.
+  # Profile ros2-double adds the ROS 2 robot double, the simulator published as such a robot, to try it
+  # without one: COMPOSE_PROFILES=cpu,ros2,ros2-double docker compose up --scale sim=0
+  ros2-bridge:
+    <<: *sage
+    profiles: [ros2]
+    command: ["run", "ros2-bridge"]
+    environment:
+      SAGE_ROS2_BRIDGE__ZENOH__MODE: client
+      SAGE_ROS2_BRIDGE__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
+      SAGE_ROS2_BRIDGE__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
+      SAGE_ROS2_BRIDGE__METRICS_PORT: "9100"
+      SAGE_ROS2_BRIDGE__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
+      SAGE_ROS2_BRIDGE__ROS__CONVENTION: ${SAGE_ROS2_CONVENTION:-rmw_zenoh}
+      SAGE_ROS2_BRIDGE__ROS__DOMAIN_ID: ${ROS_DOMAIN_ID:-0}
+      SAGE_ROS2_BRIDGE__ZENOH__USER: ros2-bridge
+      SAGE_ROS2_BRIDGE__ZENOH__PASSWORD_FILE: /etc/sage/secrets/password  # its own folder of the secrets volume
+    volumes:
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: ros2-bridge } }
+    healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "ros2-bridge"] }
+
+  robot-double:
+    <<: *sage
+    profiles: [ros2-double]
+    command: ["run", "robot-double"]
+    environment:
+      SAGE_ROBOT_DOUBLE__ZENOH__MODE: client
+      SAGE_ROBOT_DOUBLE__ZENOH__CONNECT: '["tcp/zenoh:7447"]'
+      SAGE_ROBOT_DOUBLE__ROBOT_ID: ${SAGE_ROBOT_ID:-robot0}
+      SAGE_ROBOT_DOUBLE__METRICS_PORT: "9100"
+      SAGE_ROBOT_DOUBLE__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
+      SAGE_ROBOT_DOUBLE__SCENE_SEED: ${SAGE_SCENE_SEED:-1}
+      SAGE_ROBOT_DOUBLE__ROS__CONVENTION: ${SAGE_ROS2_CONVENTION:-rmw_zenoh}
+      SAGE_ROBOT_DOUBLE__ROS__DOMAIN_ID: ${ROS_DOMAIN_ID:-0}
+      SAGE_ROBOT_DOUBLE__ZENOH__USER: robot-double
+      SAGE_ROBOT_DOUBLE__ZENOH__PASSWORD_FILE: /etc/sage/secrets/password  # its own folder of the secrets volume
+    volumes:
+      - { type: volume, source: secrets, target: /etc/sage/secrets, read_only: true, volume: { subpath: robot-double } }
+    healthcheck: { <<: *health, test: ["CMD", "sage-healthcheck", "robot-double"] }
+
   # -- the command line: `docker compose run --rm sage COMMAND ...` (search, cancel, ping, view, ...) ---
   # In a profile of its own, so `up` does not start it; `run` starts it whatever the profiles.
   sage:

@@ -43,6 +43,11 @@ class ZenohConfig(StrictModel):
     )
     multicast_scouting: bool = Field(default=False, description="discover peers by UDP multicast")
     shared_memory: bool = Field(default=True, description="large payloads between local processes via SHM")
+    timestamping: bool | None = Field(
+        default=None,
+        description="stamp every publication with Zenoh's HLC (transient-local ROS 2 publishers need it); "
+        "None: Zenoh's default, on for routers, off for peers and clients",
+    )
     config_file: str | None = Field(
         default=None, description="a zenoh JSON5 file; the fields above override it only where set explicitly"
     )
@@ -136,6 +141,12 @@ def describe_errors(exc: pydantic.ValidationError) -> str:
     )
 
 
+def env_prefix(service: str) -> str:
+    """``SAGE_<SERVICE>__``: the environment prefix of a service's config (``robot-double``: ``SAGE_ROBOT_DOUBLE__``,
+    as a shell can set it)."""
+    return f"SAGE_{service.upper().replace('-', '_')}__"
+
+
 def load_config(
     model: type[C],
     service: str,
@@ -155,7 +166,7 @@ def load_config(
         if not sep or not key:
             raise ConfigError(f"override {item!r} must look like key.path=value")
         _set_path(data, key.split("."), _parse_value(value))
-    prefix = f"SAGE_{service.upper()}__"
+    prefix = env_prefix(service)
     for name, value in sorted((environ if environ is not None else os.environ).items()):
         if name.startswith(prefix):
             _set_path(data, [p.lower() for p in name[len(prefix) :].split("__")], _parse_value(value))

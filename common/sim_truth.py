@@ -17,7 +17,8 @@ class SimTruth:
     """Per-pixel instance ids of one rendered frame and the labels needed to read them.
 
     ``instance_ids`` is int32 HxW with 0 for "no object" (structure or no hit); ``categories`` maps the
-    ids visible in this frame to their category names; ``room_type`` is the room the camera is in.
+    ids visible in this frame to their category names; ``room_type`` is the room type the view
+    mostly shows (not the room the camera stands in; "" when unknown).
     """
 
     instance_ids: np.ndarray

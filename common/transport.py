@@ -54,10 +54,11 @@ def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
         "listen": ("listen/endpoints", cfg.listen),
         "multicast_scouting": ("scouting/multicast/enabled", cfg.multicast_scouting),
         "shared_memory": ("transport/shared_memory/enabled", cfg.shared_memory),
+        "timestamping": ("timestamping/enabled", cfg.timestamping),
         "lease_s": ("transport/link/tx/lease", round(cfg.lease_s * 1000)),
     }
     for name, (key, value) in settings.items():
-        if name in fields and not (name in ("connect", "listen") and not value):
+        if name in fields and value is not None and not (name in ("connect", "listen") and not value):
             conf.insert_json5(key, json.dumps(value))
     if cfg.user is not None:
         if cfg.password_file is None:

@@ -20,7 +20,7 @@ import socket
 import sys
 from collections.abc import Mapping, Sequence
 
-from sage.common.config import ConfigError, ServiceSettings, ZenohConfig, load_config
+from sage.common.config import ConfigError, ServiceSettings, ZenohConfig, env_prefix, load_config
 from sage.common.errors import SageError
 from sage.ping import PingEntry, ping
 
@@ -32,7 +32,7 @@ def probe_settings(service: str, environ: Mapping[str, str]) -> tuple[ZenohConfi
     own config model, which the probe does not load (that would import the service's backends). The
     probe joins as a client that listens on nothing, even where the service itself is a router.
     """
-    prefix = f"SAGE_{service.upper()}__"
+    prefix = env_prefix(service)
     wanted = (prefix + "ZENOH__", prefix + "ROBOT_ID", prefix + "INSTANCE")
     settings = load_config(
         ServiceSettings, service, environ={k: v for k, v in environ.items() if k.startswith(wanted)}

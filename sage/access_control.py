@@ -5,7 +5,10 @@ that may publish it (a fake ``task/prompt`` once changed the scorer's prompt), t
 a queryable the only one that may declare it, ``alive/<service>/**`` tokens and the health queryable
 belong to that service (nine fake detector tokens once cut the real detector's rate through the replica
 partition), only the coordinator may call ``nav/**`` (the robot's motion), and only the ``operator``
-identity (people and their tools) may call ``memory/{clear,save,load}`` and ``search/{start,cancel}``.
+identity (people and their tools) may call ``memory/{clear,save,load}`` and ``search/{start,cancel}``
+(the ROS 2 bridge may start searches too: ROS users request them through it). Only the bridge may call
+ROS 2 actions (Nav2's goals) through the router; the ``robot`` identity is a ROS 2 robot's own Zenoh
+link, which may carry the robot's topics (ROS keys are not SAGE's to guard) but nothing SAGE owns.
 
 Zenoh's ACL (1.x: ``access_control`` with ``rules``, ``subjects`` and ``policies``) matches subjects by
 the user name a link authenticated with, so every link to a router with this ACL authenticates
@@ -29,10 +32,26 @@ from typing import Any
 from sage.common.manifest import KEY_PREFIX, load_manifest
 
 STACK_SERVICES = ("sim", "scorer", "detector", "memory", "coordinator")
+ROBOT_BRIDGE = "ros2-bridge"
+"""A ROS 2 robot in the simulator's place: it owns what its manifest lists, the sim's outputs and nav/*."""
+SERVICE_MANIFESTS: dict[str, str] = {
+    **{service: f"sage.services.{service}" for service in STACK_SERVICES},
+    ROBOT_BRIDGE: "sage.services.ros2_bridge",
+    "robot-double": "sage.ros2",
+}
+"""Each service identity and the package whose manifest says what it owns."""
+ROBOT = "robot"
+"""A ROS 2 robot's own Zenoh link (rmw_zenoh's router or zenoh-bridge-ros2dds): it owns nothing of SAGE's."""
 OPERATOR = "operator"
-IDENTITIES = (*STACK_SERVICES, OPERATOR)
+IDENTITIES = (*SERVICE_MANIFESTS, ROBOT, OPERATOR)
 OPERATOR_CALLS = ("memory/clear", "memory/save", "memory/load", "search/start", "search/cancel")
 COORDINATOR_CALLS = ("nav/**",)
+BRIDGE_CALLS = ("search/start",)
+"""The bridge starts searches that ROS users request on its search topic (docs/robot.md)."""
+ROS_ACTIONS = "**/_action/**"
+"""Every ROS 2 action's services under both key conventions (``<domain>/<action>/_action/send_goal/...``
+under rmw_zenoh, ``<action>/_action/send_goal`` under zenoh-bridge-ros2dds): Nav2's goals move the
+robot, so through SAGE's router only the bridge may call them, as only the coordinator may call nav/**."""
 
 
 def _key(suffix: str) -> str:
@@ -42,8 +61,8 @@ def _key(suffix: str) -> str:
 def owned_actions() -> dict[tuple[str, str], set[str]]:
     """``(Zenoh message, key expression)`` to the identities that alone may send it."""
     owners: dict[tuple[str, str], set[str]] = defaultdict(set)
-    for service in STACK_SERVICES:
-        manifest = load_manifest(f"sage.services.{service}")
+    for service, package in SERVICE_MANIFESTS.items():
+        manifest = load_manifest(package)
         for port in manifest.outputs:
             key = _key(port.key.removeprefix(KEY_PREFIX))
             owners["put", key].add(service)
@@ -56,6 +75,9 @@ def owned_actions() -> dict[tuple[str, str], set[str]]:
         owners["query", _key(call)].add("coordinator")
     for call in OPERATOR_CALLS:
         owners["query", _key(call)].add(OPERATOR)
+    for call in BRIDGE_CALLS:
+        owners["query", _key(call)].add(ROBOT_BRIDGE)
+    owners["query", ROS_ACTIONS].add(ROBOT_BRIDGE)
     return owners
 
 

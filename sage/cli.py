@@ -57,6 +57,12 @@ COMMANDS: dict[str, Command] = {
         "for machines without the zenohd binary (containers use the eclipse/zenoh image instead).",
     ),
     "config": Command("show a service's effective configuration", ("sage.commands.config",)),
+    "secrets": Command(
+        "write a stack's passwords and its router's access-control config",
+        ("sage.commands.secrets",),
+        "Write one password per identity (services and operator), the router's dictionary and its "
+        "config with the ACL derived from the manifests; docker-compose.yml runs it before the router.",
+    ),
     "up": Command(
         "start a router and services as local processes",
         ("sage.commands.up",),
@@ -88,6 +94,19 @@ COMMANDS: dict[str, Command] = {
         "nodes and trajectory as pictures.",
     ),
     "ping": Command("list live services and their loop rates", ("sage.commands.ping",)),
+    "record": Command(
+        "record the robot's ROS 2 topics into a bag (MCAP)",
+        ("sage.commands.record",),
+        "Subscribe to a ROS 2 robot's topics over Zenoh (rmw_zenoh or zenoh-bridge-ros2dds keys) and write "
+        'them to a rosbag2 folder with MCAP storage and CDR messages; docs/robot.md, "Bags".',
+    ),
+    "replay": Command(
+        "publish a ROS 2 bag onto Zenoh as the robot would",
+        ("sage.commands.replay",),
+        "Publish an MCAP bag's ROS 2 messages on their topics at their recorded pace, so that the bridge, "
+        "the memory and the detector build the memory from a recording.",
+    ),
+    "memory": Command("ask the running memory: query", ("sage.commands.memory",)),
     "models": Command(
         "the real backends' models: list, check, YOLO-E prompt embeddings",
         ("sage.commands.models",),

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sage.common.config import ZenohConfig
+from sage.common.config import ZenohConfig, env_prefix
 from sage.common.errors import RpcError
 from sage.common.scene import MeshData, Scene, save_scene
 from sage.common.schemas import Empty, ImageSet, PoseStamped, SearchRequest, SearchStatus
@@ -39,6 +39,11 @@ from sage.stack import load_scene_dir
 log = logging.getLogger(__name__)
 
 SERVICES = ("sim", "scorer", "detector", "memory", "coordinator")
+ROBOT_SIDES: dict[str, tuple[str, ...]] = {"sim": ("sim",), "ros2": ("robot-double", "ros2-bridge")}
+"""What stands for the robot: the simulator service on SAGE's keys, or (``--via ros2``) the ROS 2 robot
+double with the bridge, so that every sensor message and navigation goal crosses ROS 2's wire formats."""
+ROS2_BRIDGE_ENV = {"SAGE_ROS2_BRIDGE__TRUTH": "true"}
+"""The bridge forwards the double's instance-segmentation topics to the sim perception models."""
 PREFERRED_TARGETS = (
     "bed",
     "toilet",
@@ -56,6 +61,7 @@ PREFERRED_TARGETS = (
 @dataclass
 class DemoReport:
     scene: str
+    via: str = "sim"
     queries: list[dict[str, Any]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
@@ -63,6 +69,7 @@ class DemoReport:
         n = max(1, len(judged))
         return {
             "scene": self.scene,
+            "via": self.via,
             "label": "results of the simulator's perception sensor models, not of BLIP-2 or YOLO-E",
             "queries": self.queries,
             "success_rate": sum(j["success"] for j in judged) / n,
@@ -71,7 +78,14 @@ class DemoReport:
         }
 
 
-def time_scale_env(time_scale: float) -> dict[str, str]:
+def demo_services(via: str) -> tuple[str, ...]:
+    """The processes of the demo's stack when the robot is reached ``via`` sim or ros2."""
+    if via not in ROBOT_SIDES:
+        raise ValueError(f"via must be one of {', '.join(ROBOT_SIDES)}, got {via!r}")
+    return (*ROBOT_SIDES[via], *SERVICES[1:])
+
+
+def time_scale_env(time_scale: float, simulator: str = "sim") -> dict[str, str]:
     """Run sim time ``time_scale`` times faster than the wall clock, with every loop rate scaled alike.
 
     The sim's own rates are in sim time; the other services' rates are wall rates, so they are
@@ -84,7 +98,7 @@ def time_scale_env(time_scale: float) -> dict[str, str]:
         "SAGE_COORDINATOR__COORDINATOR__TICK_RATE_HZ": CoordinatorConfig().tick_rate_hz,
     }
     env = {name: str(rate * time_scale) for name, rate in defaults.items()}
-    env["SAGE_SIM__TIME_SCALE"] = str(time_scale)
+    env[env_prefix(simulator) + "TIME_SCALE"] = str(time_scale)
     return env
 
 
@@ -141,8 +155,14 @@ def run_demo(
     seed: int = 0,
     time_scale: float = 1.0,
     print_fn: Any = print,
+    via: str = "sim",
 ) -> DemoReport:
-    """Run the demo; writes ``report.json``, ``trajectory.png`` and the services' logs into ``out_dir``."""
+    """Run the demo; writes ``report.json``, ``trajectory.png`` and the services' logs into ``out_dir``.
+
+    ``via="ros2"`` puts the ROS 2 robot double and the bridge where the simulator service stands; the
+    judging still reads the scene's ground truth here, never anything that crossed the wire.
+    """
+    services = demo_services(via)
     out_dir.mkdir(parents=True, exist_ok=True)
     meshes: dict[str, MeshData] = {}
     if scene_dir is None:
@@ -160,16 +180,22 @@ def run_demo(
     for mapping in mappings.values():
         print_fn(f"  target {mapping.describe()}")
     router = f"tcp/127.0.0.1:{free_tcp_port()}"
-    env = {"SAGE_SIM__SCENE_DIR": str(scene_dir), "SAGE_SIM__SEED": str(seed), **time_scale_env(time_scale)}
-    group = start_stack(SERVICES, router, log_dir=out_dir / "logs", extra_env=env)
+    simulator = services[0]
+    env = {
+        env_prefix(simulator) + "SCENE_DIR": str(scene_dir),
+        env_prefix(simulator) + "SEED": str(seed),
+        **time_scale_env(time_scale, simulator),
+        **(ROS2_BRIDGE_ENV if via == "ros2" else {}),
+    }
+    group = start_stack(services, router, log_dir=out_dir / "logs", extra_env=env)
     session = open_session(ZenohConfig(mode="client", connect=[router]))
-    report = DemoReport(scene=scene.name)
+    report = DemoReport(scene=scene.name, via=via)
     try:
         transport = Transport(session, "robot0")
         poses = _PoseRecorder()
         transport.subscribe("state/pose", PoseStamped, poses)
         client = SearchClient(transport)
-        _wait_for_services(transport, group, timeout_s=120.0, print_fn=print_fn)
+        _wait_for_services(transport, group, services, timeout_s=120.0, print_fn=print_fn)
         ground_truth = SimCore(scene, SimConfig(), seed, meshes or None)
         for prompt in queries:
             line = _LiveLine(print_fn)
@@ -228,20 +254,22 @@ def run_demo(
     return report
 
 
-def _wait_for_services(transport: Transport, group: Any, timeout_s: float, print_fn: Any) -> None:
+def _wait_for_services(
+    transport: Transport, group: Any, services: Sequence[str], timeout_s: float, print_fn: Any
+) -> None:
     tracker = transport.presence()
     deadline = time.monotonic() + timeout_s
     try:
         while time.monotonic() < deadline:
             up = {p.service for p in tracker.alive()}
-            if all(s in up for s in SERVICES):
-                print_fn(f"all services up: {', '.join(SERVICES)}")
+            if all(s in up for s in services):
+                print_fn(f"all services up: {', '.join(services)}")
                 return
             failed = group.failed()
             if failed:
                 raise RuntimeError(f"{failed[0][0]} exited with code {failed[0][1]}; see its log")
             time.sleep(0.25)
-        raise RuntimeError(f"services not up after {timeout_s:.0f} s: {sorted(set(SERVICES) - up)}")
+        raise RuntimeError(f"services not up after {timeout_s:.0f} s: {sorted(set(services) - up)}")
     finally:
         tracker.close()
 

@@ -233,4 +233,4 @@ def check_stack_configs(files: dict[str, Path | None], envs: dict[str, dict[str,
     for name in SIMULATORS:
         if name in files:
             sim = load_config(service_class(name).config_model, name, files[name], environ=envs[name])
-            check_shared_quantities(sim.sim, coordinator.coordinator)  # type: ignore[attr-defined]
+            check_shared_quantities(sim.sim, coordinator.coordinator)

@@ -12,6 +12,8 @@ SERVICES: dict[str, str] = {
     "detector": "sage.services.detector.adapter:DetectorService",
     "memory": "sage.services.memory.adapter:MemoryService",
     "coordinator": "sage.services.coordinator.adapter:CoordinatorService",
+    "ros2-bridge": "sage.services.ros2_bridge.adapter:Ros2BridgeService",
+    "robot-double": "sage.ros2.robot_double:RobotDouble",
 }
 
 #: benchmark name -> (module with ``add_arguments`` and ``run``, one-line description)
@@ -24,6 +26,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "perception": ("sage.bench.perception", "per-frame latency of every scorer and detector backend"),
     "memory": ("sage.bench.memory", "memory: integration rate, query latency by size, bytes per block"),
     "coordinator": ("sage.bench.coordinator", "one coordinator cycle on a 1000x1000 map"),
+    "ros2-bridge": ("sage.bench.ros2_bridge", "ROS 2 bridge: CDR decoding and conversion of one RGB-D frame"),
 }
 
 

@@ -10,13 +10,25 @@ adapter, to this runner's :class:`~sage.services.coordinator.ports.WorldPort` me
 memory answers travel as the very messages the detector and memory services publish, converted by the
 coordinator's own ``*_from_wire`` functions; a query's path length is the coordinator's
 :class:`~sage.services.coordinator.core.TaskRecord`, from the motion navigation reports, as in process mode.
+
+Rendering (``render``): a camera tick renders a frame only when a stage that reads frames (scorer,
+detector, memory) is due before the camera's next tick, i.e. when the frame will be some stage's newest
+frame ("consumed", the default); "camera" renders every tick as the sim service does. Both give every
+stage the very frames it would read, with the same frame numbers (a tick's number counts ticks, not
+renders), so results are the same, except the ground-truth bookkeeping of what was visible
+(:attr:`QueryRun.max_visible_px`, from rendered frames only) and, with depth noise configured, the noise
+stream, which advances per rendered frame. With the default rates (camera and scorer at 10 Hz) every tick
+is read and the two are identical. Frames are rendered at the camera's full size, the size every stage
+reads: the sensor models count pixels, so a smaller image would change what they report.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -53,6 +65,12 @@ STEP_S = 0.1
 RUNNER_ROBOT_ID = "runner"
 """Robot id in the headers of the messages the runner builds (they never leave the process)."""
 
+RenderPolicy = Literal["consumed", "camera"]
+"""Which camera ticks render a frame (module docstring): only those some stage reads, or all."""
+
+FRAME_READERS = ("scorer", "detector", "memory")
+"""The stages that read camera frames."""
+
 
 def stage_rates(config: StackConfig) -> dict[str, float]:
     """Sim-time rate of each stage, from the services' own configs: what each service would run at."""
@@ -83,6 +101,8 @@ class QueryRun:
     detector_frames: int = 0
     keyframes: int = 0
     max_visible_px: dict[int, int] = field(default_factory=dict)
+    camera_ticks: int = 0
+    frames_rendered: int = 0
 
 
 class SyncRunner:
@@ -93,9 +113,12 @@ class SyncRunner:
     (a cancelled action at once, with the path it drove); memory queries are answered in place.
     """
 
-    def __init__(self, cores: Cores, step_s: float = STEP_S) -> None:
+    def __init__(self, cores: Cores, step_s: float = STEP_S, render: RenderPolicy = "consumed") -> None:
         if not 0.0 < step_s <= 1.0:
             raise ValueError(f"step_s must be in (0, 1] s, got {step_s}")
+        if render not in get_args(RenderPolicy):
+            raise ValueError(f"render must be one of {', '.join(get_args(RenderPolicy))}, got {render!r}")
+        self.render: RenderPolicy = render
         self.cores = cores
         self.rates = stage_rates(cores.config)
         self.step_s = step_s
@@ -127,7 +150,7 @@ class SyncRunner:
         c.coordinator.start_task(task_id, prompt, zero_shot_prompt, time_limit_s, now_s=start_s)
         self._prompts = (prompt,) if zero_shot_prompt is None else (prompt, zero_shot_prompt)
         frame: RGBDObservation | None = None
-        detector_frames = keyframes = frames = 0
+        detector_frames = keyframes = frames = rendered = frame_tick = 0
         visible: dict[int, int] = {}
         # hard stop well past the coordinator's own limit, in case a task never ends
         deadline_s = start_s + time_limit_s + 60.0
@@ -139,16 +162,23 @@ class SyncRunner:
                 occ = c.sim.occupancy()
                 c.coordinator.on_occupancy(occ.grid, occ.resolution_m, occ.origin_xy)
             if clocks["camera"].due(now):
-                frame = c.sim.render_rgbd()
                 frames += 1
-                _record_visibility(visible, frame.instance_ids)
+                if self.render == "camera" or self._frame_read(clocks, now):
+                    frame, frame_tick = c.sim.render_rgbd(), frames
+                    rendered += 1
+                    _record_visibility(visible, frame.instance_ids)
             if frame is not None:
-                if clocks["scorer"].due(now):
+                reading = [name for name in FRAME_READERS if clocks[name].due(now)]
+                if reading and frame_tick != frames:  # _frame_read must never skip a frame a stage reads
+                    raise RuntimeError(
+                        f"runner: {reading} due at {now:.3f} s, but camera tick {frames} was skipped"
+                    )
+                if "scorer" in reading:
                     values = c.scorer.score(frame.rgb, list(self._prompts), frame.truth())
                     c.coordinator.on_similarity(
                         SimilarityObservation(values, frame.T_map_cam, frame.stamp_s, self._prompts)
                     )
-                if clocks["detector"].due(now):
+                if "detector" in reading:
                     result = c.detector.detect(
                         frame.rgb, frame.depth, frame.K, frame.T_map_cam, prompt, frame.truth(), seq=frames
                     )
@@ -158,7 +188,7 @@ class SyncRunner:
                         result, header, c.coordinator.status().task_id or "", prompt, frames
                     )
                     c.coordinator.on_detections(detections_from_wire(message), frame.stamp_s)
-                if clocks["memory"].due(now):
+                if "memory" in reading:
                     keyframes += int(
                         c.memory.integrate(
                             frame.rgb, frame.depth, frame.K, frame.T_map_cam, frame.stamp_s, frame.truth()
@@ -195,7 +225,22 @@ class SyncRunner:
             detector_frames=detector_frames,
             keyframes=keyframes,
             max_visible_px=visible,
+            camera_ticks=frames,
+            frames_rendered=rendered,
         )
+
+    def _frame_read(self, clocks: dict[str, SimTimer], now_s: float) -> bool:
+        """Whether a frame-reading stage is due at a step before the camera's next tick.
+
+        A stage fires at the first step ``now + k step_s`` that reaches its ``next_s`` (within the
+        timers' 1e-9 s), and the frame rendered now stays the newest until the camera fires again.
+        """
+        next_camera_s = clocks["camera"].next_s
+        for name in FRAME_READERS:
+            steps = max(0, math.ceil((clocks[name].next_s - 1e-9 - now_s) / self.step_s))
+            if now_s + steps * self.step_s + 1e-9 < next_camera_s:
+                return True
+        return False
 
     # -- the world port (sage.services.coordinator.ports.WorldPort) ------------------------------------
     def goto(self, command: GotoCommand) -> None:

@@ -1,14 +1,22 @@
 #!/usr/bin/env bash
 # Create .venv and install the pinned environment; safe to run again (skips when nothing changed).
-# Needs Python 3.11 and, for Open3D, Debian's libusb-1.0-0 (installed here when missing).
+# Needs Python 3.11 and Debian's libusb-1.0-0 for Open3D and Mesa's EGL with llvmpipe for the simulator's
+# raster renderer (installed here when missing).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then
-  echo "setup: installing libusb-1.0-0 (Open3D needs it)"
+missing=()
+libs="$(ldconfig -p 2>/dev/null || true)"
+grep -q 'libusb-1.0.so.0' <<<"$libs" || missing+=(libusb-1.0-0)
+grep -q 'libEGL_mesa.so.0' <<<"$libs" || missing+=(libegl-mesa0)
+grep -q 'libEGL.so.1' <<<"$libs" || missing+=(libegl1)
+grep -q 'libGL.so.1' <<<"$libs" || missing+=(libgl1)
+ls /usr/lib/*/dri/swrast_dri.so >/dev/null 2>&1 || missing+=(libgl1-mesa-dri)
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing ${missing[*]} (Open3D needs libusb, the raster renderer Mesa's EGL and llvmpipe)"
   if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
   $SUDO apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 
 PYTHON="${PYTHON:-python3.11}"

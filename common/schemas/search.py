@@ -6,11 +6,13 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
+import numpy as np
 from pydantic import Field, model_validator
 
-from sage.common.schemas.base import Header, Message, Pose, Prompt, Vec3, register
+from sage.common.arrays import ArraySpec
+from sage.common.schemas.base import MAX_PROMPT_CHARS, Header, Message, Pose, Prompt, Vec3, register
 
 
 @register
@@ -107,3 +109,32 @@ class SearchResult(Message):
     path_length_m: float = Field(ge=0.0)
     elapsed_s: float = Field(ge=0.0)
     image: Image | None = None
+
+
+@register
+class SearchMap(Message):
+    """The running search's value map and its confidence, for viewers (the ROS 2 bridge, dashboards).
+
+    ``value`` is the target prompt's channel (thesis eq. 14's map, the one frontiers are scored on),
+    ``confidence`` how sure the map is of each cell; both float32 in [0, 1] on the coordinator's grid,
+    indexed [row=iy, col=ix] from ``origin_xy`` like ``sage.OccupancyGrid``. Published at the
+    coordinator's ``maps_rate_hz`` while a search runs.
+    """
+
+    SCHEMA = "sage.SearchMap"
+    header: Header
+    task_id: str = Field(max_length=64)
+    prompt: str = Field(max_length=MAX_PROMPT_CHARS)
+    resolution_m: float = Field(gt=0.0, le=10.0)
+    origin_xy: tuple[float, float]
+    value: Annotated[np.ndarray, ArraySpec("float32", (None, None))]
+    confidence: Annotated[np.ndarray, ArraySpec("float32", (None, None))]
+
+    @model_validator(mode="after")
+    def _consistent(self) -> SearchMap:
+        if self.value.shape != self.confidence.shape:
+            raise ValueError(f"value is {self.value.shape} but confidence is {self.confidence.shape}")
+        for name, array in (("value", self.value), ("confidence", self.confidence)):
+            if array.size and (array.min() < 0.0 or array.max() > 1.0):
+                raise ValueError(f"{name} must lie in [0, 1], got [{array.min()}, {array.max()}]")
+        return self

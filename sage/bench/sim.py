@@ -1,17 +1,20 @@
 """The built-in simulator: rendering rate, scene generation time, and sim-time speed of a 10 Hz loop.
 
 * **render**: RGB + depth + instance ids per frame at 320x240 and 640x480, from random navigable poses
-  of a generated home (median over frames; frames per second = 1 / median).
+  of a generated home (median over frames; frames per second = 1 / median), for each camera backend
+  (``--renderers``, default both: the Open3D ray caster and the raster renderer), frame by frame in
+  turn so that both see the same load.
 * **generate**: ``generate_scene`` for several seeds (median and worst).
 * **lidar + map**: one 360-beam scan into the log-odds mapper.
 * **loop**: the synchronous runner's shape: ``step(0.1)`` with a frame rendered every step (camera
   10 Hz), the lidar mapped at 2 Hz inside ``step``, and the base driving to random goals; the result
-  is simulated seconds per wall-clock second (real-time factor).
+  is simulated seconds per wall-clock second (real-time factor), per backend.
 
-Ray casting uses ``--threads`` threads (default 1). For a one-core figure also pin the process:
-``taskset -c 0 sage bench sim``. Wall-clock figures suffer when other jobs share the cores, so the
-results also give CPU-time figures (frames per CPU second, sim seconds per CPU second) and the load
-average before and after.
+Each measurement per backend sits under the backend's name, with ``raster_speedup`` (raster over
+raycast) where both ran. Rendering uses ``--threads`` threads (default 1). For a one-core figure also
+pin the process: ``taskset -c 0 sage bench sim``. Wall-clock figures suffer when other jobs share the
+cores, so the results also give CPU-time figures (frames per CPU second, sim seconds per CPU second)
+and the load average before and after.
 """
 
 from __future__ import annotations
@@ -21,22 +24,40 @@ import os
 import platform
 import statistics
 import time
-from typing import TYPE_CHECKING, Any
+from importlib.metadata import version
+from typing import TYPE_CHECKING, Any, cast, get_args
 
 import numpy as np
 
-from sage.services.sim.config import CameraConfig, SimConfig
+from sage.services.sim.config import CameraConfig, RendererName, SimConfig
+
+RENDERERS: tuple[RendererName, ...] = get_args(RendererName)
+TARGET_RENDER_FPS = 300.0
+TARGET_LOOP_REAL_TIME = 25.0
 
 if TYPE_CHECKING:
     from sage.services.sim.core import SimCore
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--threads", type=int, default=1, help="ray-casting threads (0: all cores)")
+    parser.add_argument("--threads", type=int, default=1, help="rendering threads (0: all cores)")
+    parser.add_argument(
+        "--renderers",
+        type=_renderers,
+        default=RENDERERS,
+        help=f"camera backends to measure, comma-separated (default: {','.join(RENDERERS)})",
+    )
     parser.add_argument("--frames", type=int, default=60, help="frames per render measurement")
     parser.add_argument("--seeds", type=int, default=8, help="scenes generated for the generation timing")
     parser.add_argument("--sim-seconds", type=float, default=60.0, help="sim time of the 10 Hz loop")
     parser.add_argument("--scene-seed", type=int, default=0, help="scene used for render and loop")
+
+
+def _renderers(text: str) -> tuple[RendererName, ...]:
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    if not names or not set(names) <= set(RENDERERS):
+        raise argparse.ArgumentTypeError(f"renderers are {', '.join(RENDERERS)}; got {text!r}")
+    return cast(tuple[RendererName, ...], names)
 
 
 def _sim(scene_seed: int, config: SimConfig, seed: int) -> SimCore:
@@ -51,23 +72,39 @@ def _median_ms(samples: list[float]) -> float:
     return round(1000.0 * statistics.median(samples), 3)
 
 
-def _render(scene_seed: int, width: int, height: int, frames: int, threads: int) -> dict[str, float]:
-    config = SimConfig(camera=CameraConfig(width_px=width, height_px=height), raycast_threads=threads)
-    sim = _sim(scene_seed, config, seed=1)
-    wall, cpu = [], []
-    for _ in range(frames):
-        sim.reset()
-        start, start_cpu = time.perf_counter(), time.process_time()
-        sim.render_rgbd()
-        wall.append(time.perf_counter() - start)
-        cpu.append(time.process_time() - start_cpu)
-    ms, cpu_ms = _median_ms(wall), _median_ms(cpu)
-    return {
-        "median_ms": ms,
-        "fps": round(1000.0 / ms, 1),
-        "median_cpu_ms": cpu_ms,
-        "fps_per_cpu_second": round(1000.0 / max(cpu_ms, 1e-3), 1),
+def _render(
+    scene_seed: int, width: int, height: int, frames: int, threads: int, renderers: tuple[RendererName, ...]
+) -> dict[str, Any]:
+    camera = CameraConfig(width_px=width, height_px=height)
+    sims = {
+        name: _sim(scene_seed, SimConfig(camera=camera, raycast_threads=threads, renderer=name), seed=1)
+        for name in renderers
     }
+    wall: dict[str, list[float]] = {name: [] for name in renderers}
+    cpu: dict[str, list[float]] = {name: [] for name in renderers}
+    for _ in range(frames):
+        for name, sim in sims.items():  # same seed, same poses: every backend renders the same views
+            sim.reset()
+            start, start_cpu = time.perf_counter(), time.process_time()
+            sim.render_rgbd()
+            wall[name].append(time.perf_counter() - start)
+            cpu[name].append(time.process_time() - start_cpu)
+    results: dict[str, Any] = {}
+    for name in renderers:
+        ms, cpu_ms = _median_ms(wall[name]), _median_ms(cpu[name])
+        results[name] = {
+            "median_ms": ms,
+            "fps": round(1000.0 / ms, 1),
+            "median_cpu_ms": cpu_ms,
+            "fps_per_cpu_second": round(1000.0 / max(cpu_ms, 1e-3), 1),
+        }
+    return _with_speedup(results, "fps")
+
+
+def _with_speedup(results: dict[str, Any], key: str) -> dict[str, Any]:
+    if "raycast" in results and "raster" in results:
+        results["raster_speedup"] = round(results["raster"][key] / results["raycast"][key], 2)
+    return results
 
 
 def _generation(seeds: int) -> dict[str, float]:
@@ -81,8 +118,8 @@ def _generation(seeds: int) -> dict[str, float]:
     return {"median_s": round(statistics.median(times), 4), "max_s": round(max(times), 4), "scenes": seeds}
 
 
-def _loop(scene_seed: int, sim_seconds: float, threads: int) -> dict[str, Any]:
-    sim = _sim(scene_seed, SimConfig(raycast_threads=threads), seed=2)
+def _loop(scene_seed: int, sim_seconds: float, threads: int, renderer: RendererName) -> dict[str, Any]:
+    sim = _sim(scene_seed, SimConfig(raycast_threads=threads, renderer=renderer), seed=2)
     gt = sim.ground_truth
     cells = np.flatnonzero(gt.navigable)
     rng = np.random.default_rng(3)
@@ -133,28 +170,39 @@ def _lidar_map(scene_seed: int, frames: int, threads: int) -> dict[str, float]:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     import open3d as o3d
 
-    threads = int(args.threads)
+    threads, renderers = int(args.threads), tuple(args.renderers)
     results: dict[str, Any] = {
         "machine": {
             "platform": platform.platform(),
             "processor": platform.processor() or platform.machine(),
             "cpus": os.cpu_count(),
             "cpus_usable": len(os.sched_getaffinity(0)),
-            "raycast_threads": threads,
+            "render_threads": threads,
             "open3d": o3d.__version__,
             "load_average_1m": round(os.getloadavg()[0], 2),
         },
-        "render_320x240": _render(args.scene_seed, 320, 240, args.frames, threads),
-        "render_640x480": _render(args.scene_seed, 640, 480, max(10, args.frames // 2), threads),
+        "render_320x240": _render(args.scene_seed, 320, 240, args.frames, threads, renderers),
+        "render_640x480": _render(args.scene_seed, 640, 480, max(10, args.frames // 2), threads, renderers),
         "generate": _generation(args.seeds),
         "lidar_map": _lidar_map(args.scene_seed, args.frames, threads),
-        "loop_10hz": _loop(args.scene_seed, args.sim_seconds, threads),
+        "loop_10hz": _with_speedup(
+            {name: _loop(args.scene_seed, args.sim_seconds, threads, name) for name in renderers},
+            "real_time_factor",
+        ),
     }
-    results["targets_met"] = {
-        "render_320x240_fps>=50": results["render_320x240"]["fps"] >= 50.0,
-        "render_640x480_fps>=15": results["render_640x480"]["fps"] >= 15.0,
-        "generate_max_s<2": results["generate"]["max_s"] < 2.0,
-        "loop_real_time_factor>=10": results["loop_10hz"]["real_time_factor"] >= 10.0,
-    }
+    if "raster" in renderers:
+        results["machine"]["moderngl"] = version("moderngl")
+    targets: dict[str, bool] = {}
+    for name in renderers:
+        fps, real_time = (
+            results["render_320x240"][name]["fps"],
+            results["loop_10hz"][name]["real_time_factor"],
+        )
+        targets[f"{name}:render_320x240_fps>={TARGET_RENDER_FPS:g}"] = fps >= TARGET_RENDER_FPS
+        targets[f"{name}:loop_real_time_factor>={TARGET_LOOP_REAL_TIME:g}"] = (
+            real_time >= TARGET_LOOP_REAL_TIME
+        )
+    results["targets_met"] = targets
+    results["targets_met"]["generate_max_s<2"] = results["generate"]["max_s"] < 2.0
     results["machine"]["load_average_1m_after"] = round(os.getloadavg()[0], 2)
     return results

@@ -1,29 +1,27 @@
-"""``sage perception calibrate``: how the sim scorer and sim detector behave over many simulated views.
+"""Per-view statistics of the sim scorer and sim detector over random views of generated scenes.
 
 The sensor models of DESIGN.md 5.3 are only useful if their outputs look like a real detector's and a
 real BLIP-2's: confident on true targets, sometimes fooled by similar categories, rarely by unrelated
-ones, and a scorer whose similarity rises as the robot nears a target. This command renders random
+ones, and a scorer whose similarity rises as the robot nears a target. This module renders random
 views of generated scenes (half of them turned toward a random object, so that objects are seen at
 all distances), runs both sim backends with every category of the scene as the prompt, and reports:
 
 - detector: detection rate and confidence distribution of visible instances that are the target, a
-  similar distractor (text cosine with the prompt at or above ``--similar-cosine``) or unrelated;
+  similar distractor (text cosine with the prompt at or above ``similar_cosine``) or unrelated;
   detection rate of targets against distance; hallucinations per frame;
 - scorer: similarity against the distance from the camera to the nearest target instance, split by
   whether a target is in view.
 
-Plots go to ``--out`` (docs/img by default); ``--json`` prints the summary. These are properties of the
-sensor models, not measurements of BLIP-2 or YOLO-E.
+These are properties of the sensor models, not measurements of BLIP-2 or YOLO-E. The per-query
+figures that the detector is calibrated on are :mod:`.queries`'.
 """
 
 from __future__ import annotations
 
-import argparse
 import itertools
-import json
 import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,51 +50,18 @@ class Samples:
     scorer_target_visible: list[bool] = field(default_factory=list)
     scorer_prompt: list[str] = field(default_factory=list)
     frames: int = 0
+    room_elsewhere: int = 0
+    """Frames whose room context (the room the view mostly shows) is not the room of the camera."""
 
 
-def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    """Register ``calibrate`` under ``sage perception``."""
-    parser = subparsers.add_parser("calibrate", help="calibration report of the sim scorer and sim detector")
-    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
-    parser.add_argument("--out", type=Path, default=Path("docs/img"), help="folder for the plots")
-    parser.add_argument("--scenes", type=int, default=4, help="generated scenes (seeds from --seed on)")
-    parser.add_argument("--views", type=int, default=60, help="random views per scene")
-    parser.add_argument("--seed", type=int, default=0, help="first scene seed; also seeds the view sampler")
-    parser.add_argument(
-        "--similar-cosine",
-        type=float,
-        default=0.55,
-        help="prompt-category text cosine from which a non-target counts as a similar distractor",
-    )
-    parser.set_defaults(func=cmd_calibrate)
-
-
-def cmd_calibrate(args: argparse.Namespace) -> int:
-    """Gather samples, draw the plots, print the summary."""
-    samples = gather(args.scenes, args.views, args.seed, args.similar_cosine)
-    summary = summarise(samples)
-    summary["settings"] = {
-        "scenes": args.scenes,
-        "views_per_scene": args.views,
-        "seed": args.seed,
-        "similar_cosine": args.similar_cosine,
-    }
-    summary["plots"] = [str(p) for p in plot(samples, args.out)]
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        print(format_summary(summary))
-    return 0
-
-
-def gather(scenes: int, views: int, seed: int, similar_cosine: float) -> Samples:
+def gather(scene_seeds: Sequence[int], views: int, seed: int, similar_cosine: float) -> Samples:
     """Render views, run both sim backends with each scene category as the prompt, record outcomes."""
     from tqdm import tqdm
 
     from sage.common.text_encoder import shared_text_encoder
     from sage.scenes.generator import generate_scene
+    from sage.services.detector.backend_sim import SimDetectorBackend
     from sage.services.detector.config import DetectorConfig
-    from sage.services.detector.core import DETECTOR_BACKENDS, DetectorCore
     from sage.services.scorer.config import ScorerConfig
     from sage.services.scorer.core import SCORER_BACKENDS, ScorerCore
     from sage.services.sim.config import SimConfig
@@ -105,12 +70,18 @@ def gather(scenes: int, views: int, seed: int, similar_cosine: float) -> Samples
     encoder = shared_text_encoder()
     scorer_config, detector_config = ScorerConfig(), DetectorConfig()
     scorer = ScorerCore(scorer_config, SCORER_BACKENDS.build(scorer_config))
-    detector = DetectorCore(detector_config, DETECTOR_BACKENDS.build(detector_config))
+    detector = SimDetectorBackend(
+        detector_config.sim,
+        detector_config.conf_threshold,
+        detector_config.max_detections,
+        detector_config.depth_max_m,
+        encoder,
+    )
     rng = np.random.default_rng(seed)
     samples = Samples()
     seq = 0
-    progress = tqdm(total=scenes * views, desc="views", unit="view")
-    for scene_seed in range(seed, seed + scenes):
+    progress = tqdm(total=len(scene_seeds) * views, desc="views", unit="view")
+    for scene_seed in scene_seeds:
         scene = generate_scene(scene_seed)
         sim = SimCore(scene, SimConfig(), scene_seed)
         prompts = scene.categories()
@@ -133,6 +104,8 @@ def gather(scenes: int, views: int, seed: int, similar_cosine: float) -> Samples
             truth = obs.truth()
             samples.frames += 1
             camera_xy = obs.T_map_cam[:2, 3]
+            here = sim.ground_truth.room_at(float(camera_xy[0]), float(camera_xy[1]))
+            samples.room_elsewhere += int(obs.room_type != ("" if here is None else here.room_type))
             visible_categories = set(truth.categories.values())
             for start in range(0, len(prompts), scorer_config.max_prompts):
                 chunk = prompts[start : start + scorer_config.max_prompts]
@@ -145,14 +118,15 @@ def gather(scenes: int, views: int, seed: int, similar_cosine: float) -> Samples
                     samples.scorer_target_visible.append(prompt in visible_categories)
                     samples.scorer_prompt.append(f"{scene_seed}:{prompt}")
             distances = _instance_distances(obs.depth, obs.instance_ids, truth.categories)
+            view = detector.view(obs.depth, truth)  # what every prompt shares; no lifting needed here
+            seq += detector_config.sim.hallucination_window_frames  # views are apart in time
             for prompt in prompts:
-                result = detector.detect(obs.rgb, obs.depth, obs.K, obs.T_map_cam, prompt, truth, seq)
-                seq += 1
+                detections = detector.detect_in(view, prompt, seq)
                 samples.detector_calls += 1
-                truth_ids = result.detections.truth_ids
+                truth_ids = detections.truth_ids
                 assert truth_ids is not None  # the sim backend always reports them
                 samples.hallucinations += int((truth_ids == 0).sum())
-                confidence = dict(zip(truth_ids.tolist(), result.detections.scores.tolist(), strict=True))
+                confidence = dict(zip(truth_ids.tolist(), detections.scores.tolist(), strict=True))
                 for instance_id, category in truth.categories.items():
                     if category == prompt:
                         kind = "target"
@@ -214,11 +188,18 @@ def summarise(samples: Samples) -> dict[str, Any]:
     scorer = {
         "median_when_target_visible": float(np.median(value[visible])) if visible.any() else None,
         "median_when_target_not_visible": float(np.median(value[~visible])) if (~visible).any() else None,
+        "p10_p50_p90_when_target_visible": _quantiles(value[visible]),
+        "p10_p50_p90_when_target_not_visible": _quantiles(value[~visible]),
         "median_by_distance_to_nearest_target_m": _binned(near, value, statistic=np.median),
         "spearman_similarity_vs_distance": _spearman(value, near),
         "spearman_per_scene_prompt_median": _median_spearman_per_group(value, near, samples.scorer_prompt),
     }
+    scorer["room_context_not_the_cameras_room_share"] = samples.room_elsewhere / max(1, samples.frames)
     return {"frames": samples.frames, "detector": detector, "scorer": scorer}
+
+
+def _quantiles(values: np.ndarray) -> list[float] | None:
+    return [float(q) for q in np.quantile(values, [0.1, 0.5, 0.9])] if values.size else None
 
 
 def _binned(x: np.ndarray, y: np.ndarray, statistic: Any = np.mean) -> list[dict[str, Any]]:
@@ -333,25 +314,3 @@ def _save(fig: Any, path: Path) -> Path:
     plt.close(fig)
     log.info("wrote %s", path)
     return path
-
-
-def format_summary(summary: dict[str, Any]) -> str:
-    """A short human-readable version of the summary."""
-    lines = [f"{summary['frames']} views"]
-    for kind in CLASSES:
-        entry = summary["detector"][kind]
-        if entry["instances"]:
-            lines.append(
-                f"detector {kind:9s}: {entry['instances']:6d} instance views, detected {entry['detection_rate']:.1%}, "
-                f">= 0.6 {entry['above_soft_threshold_rate']:.1%}, >= 0.8 {entry['above_hard_threshold_rate']:.1%}"
-            )
-    lines.append(f"detector hallucinations per call: {summary['detector']['hallucinations_per_call']:.3f}")
-    scorer = summary["scorer"]
-    lines.append(
-        f"scorer median: target in view {scorer['median_when_target_visible']:.3f}, "
-        f"not in view {scorer['median_when_target_not_visible']:.3f}, "
-        f"Spearman vs distance {scorer['spearman_similarity_vs_distance']:.2f} "
-        f"(median within one scene and prompt {scorer['spearman_per_scene_prompt_median']:.2f})"
-    )
-    lines.append("plots: " + ", ".join(summary["plots"]))
-    return "\n".join(lines)

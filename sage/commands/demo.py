@@ -40,6 +40,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="sim seconds per wall second (2: the demo takes about 4 minutes); every service's rate "
         "scales with it",
     )
+    parser.add_argument(
+        "--via",
+        choices=("sim", "ros2"),
+        default="sim",
+        help="sim: the simulator service; ros2: the ROS 2 robot double and the bridge in its place, every "
+        "sensor message and Nav2 goal in ROS 2 wire formats (docs/robot.md)",
+    )
     parser.add_argument("--out", help="output folder (default: runs/demo-TIME)")
 
 
@@ -56,5 +63,6 @@ def run(args: argparse.Namespace) -> int:
         time_limit_s=args.time_limit_s,
         seed=args.episode_seed,
         time_scale=args.time_scale,
+        via=args.via,
     )
     return 0

@@ -25,7 +25,7 @@ from .config import ArmConfig
 from .episodes import EpisodeSpec
 from .judge import QueryJudgement, judge, judge_run
 from .oracle import PolicyRun, run_oracle_query
-from .probes import DetectionProbe, StageClock, install_probes, track_json
+from .probes import DetectionProbe, StageClock, commit_rule, install_probes, track_json
 from .targets import TargetMapping
 
 TIMING_FIELDS = ("wall_s", "cpu_s", "stages")
@@ -133,6 +133,7 @@ def _run_sage(task: EpisodeTask, scene: Scene, emit: Emit) -> None:
             "cpu_s": time.process_time() - cpu,
             "stages": clock.summary(),
             "tracks": [track_json(t, categories, verdict.categories) for t in detections.tracks()],
+            "commit_rule": commit_rule(cores.coordinator.config.detection),
             "detector_frames": run.detector_frames,
             "keyframes": run.keyframes,
             "memory": {

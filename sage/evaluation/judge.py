@@ -2,13 +2,18 @@
 
 Two success definitions are reported. **Standard**: the robot declared the target found, stands within
 ``success_distance_m`` (1.0 m) of an instance of the target category, and that instance is visible in
-the final frame. **Thesis**: an instance of the target category is visible in the final frame. An
+the final frame. **Thesis** (section 4.5): the robot ended the query by declaring the target found (the
+thesis verifies "correct target visibility and episode termination", so a timeout is no success) and an
+instance of the target category is visible in the final frame, wherever the robot stands. An
 open-vocabulary target ("something to sleep on") names a set of categories
 (:mod:`~sage.evaluation.targets`); any instance of any of them counts, and the judgement records the
 mapping. SPL
 (thesis eq. 41) divides the shortest geodesic path from the query's start to the nearest point from
 which success is possible (within the success distance with a target in view: :mod:`success_region`)
-by the larger of it and the executed path, times success.
+by the larger of it and the executed path, times success. The shortest path is the any-angle one
+(:func:`~sage.evaluation.paths.any_angle_path`); the 8-connected grid length is kept beside it. An
+executed path shorter than it (possible: the success region is an approximation of "success is
+possible here") gives SPL 1 and is flagged, not hidden.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import numpy as np
 from sage.runner import QueryRun
 from sage.services.sim.core import SimCore
 
+from .paths import any_angle_path
 from .success_region import success_region, target_instances
 from .targets import TargetMapping
 
@@ -49,6 +55,10 @@ class QueryJudgement:
     distance_to_target_m: float
     target_seen: bool
     failure_mode: FailureMode | None
+    shortest_path_grid_m: float = math.inf
+    """The 8-connected grid length of the same shortest path (what ``l`` was before any-angle)."""
+    path_below_shortest: bool = False
+    """The executed path is shorter than the shortest one, so eq. 41 caps l / max(l, p) at 1."""
     shortest_path_in_view: bool = True
     """False when no cell near the targets had one in view: the shortest path then ends where only
     the distance criterion holds."""
@@ -59,7 +69,7 @@ class QueryJudgement:
 
     def to_json(self) -> dict[str, Any]:
         out = asdict(self)
-        for key in ("shortest_path_m", "distance_to_target_m"):
+        for key in ("shortest_path_m", "shortest_path_grid_m", "distance_to_target_m"):
             if not math.isfinite(out[key]):
                 out[key] = None
         out["categories"] = list(self.categories)
@@ -129,9 +139,9 @@ def judge(
     distances = {t.id: distance_to_footprint((x, y), t.footprint_xy) for t in targets}
     declared = outcome == "found"
     success = declared and any(distances[i] <= gt.config.success_distance_m for i in visible_now)
-    success_thesis = bool(visible_now)
+    success_thesis = declared and bool(visible_now)
     region = success_region(sim, mapping.categories)
-    shortest = gt.geodesic_distance(start_pose[:2], region.mask)
+    _, shortest = any_angle_path(gt, region.mask, (start_pose[0], start_pose[1]))
     seen = any((max_visible_px or {}).get(i, 0) >= min_visible_px for i in ids)
     return QueryJudgement(
         prompt=prompt,
@@ -148,6 +158,8 @@ def judge(
         distance_to_target_m=min(distances.values()),
         target_seen=seen,
         failure_mode=None if success else failure_mode(outcome, reason, declared, seen),
+        shortest_path_grid_m=gt.geodesic_distance(start_pose[:2], region.mask),
+        path_below_shortest=math.isfinite(shortest) and path_length_m < shortest,
         shortest_path_in_view=region.in_view,
         categories=mapping.categories,
         target_mapping=mapping.describe(),

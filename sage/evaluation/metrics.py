@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import math
 from collections import Counter, defaultdict
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 import numpy as np
+
+from sage.services.coordinator.detections import advance_sustain, sustained
 
 Record = Mapping[str, Any]
 Label = Literal["TP", "FP", "FN", "TN"]
@@ -90,6 +92,8 @@ class ArmSummary:
     failure_modes: dict[str, int]
     mean_path_m: float
     mean_sim_time_s: float
+    path_below_shortest: int
+    """Queries whose executed path is shorter than the shortest one (SPL capped at 1 there)."""
 
     def to_json(self) -> dict[str, Any]:
         out = asdict(self)
@@ -119,6 +123,7 @@ def summarize_arm(arm: str, records: Sequence[Record]) -> ArmSummary:
         failure_modes={m: modes.get(m, 0) for m in FAILURE_MODES},
         mean_path_m=float(np.mean([r["path_length_m"] for r in records])),
         mean_sim_time_s=float(np.mean([r["sim_time_s"] for r in records])),
+        path_below_shortest=sum(1 for r in records if r.get("path_below_shortest")),
     )
 
 
@@ -134,38 +139,71 @@ def group_by_arm(records: Iterable[Record], order: Sequence[str] = ()) -> dict[s
 # ------------------------------------------------------------------------------ detection (E4)
 
 
-def first_crossing(steps: Sequence[Sequence[float]], tau: float) -> tuple[float, float] | None:
-    """When a track's running maximum of s_fused first reached ``tau``: (time, score), or None."""
-    for t, s in steps:
-        if s >= tau:
+def _rule(record: Record) -> Mapping[str, float]:
+    rule = record.get("commit_rule")
+    if rule is None:
+        raise ValueError(
+            f"query {record.get('episode')}#{record.get('query_index')} has no commit_rule: it was recorded "
+            "before post-hoc labels replayed the robot's commitment rule; rerun the experiment"
+        )
+    return rule
+
+
+def confirmation_time(
+    observations: Sequence[Sequence[float]], tau: float, rule: Mapping[str, float]
+) -> tuple[float, float] | None:
+    """When a robot confirming at ``tau`` could first have acted on a track: (time, s_fused), or None.
+
+    The behavior tree's two stages, replayed on the track's observations: the track must stay at or
+    above the candidate threshold (the run's soft threshold, at most ``tau``) for ``sustained_s`` without
+    a gap longer than ``max_gap_s`` (the tree's own sustain rule, :func:`advance_sustain`), and then, at or
+    after that moment, be observed at or above ``tau`` (the verification). A single frame lifted over
+    ``tau`` is never sustained, so it is never a commitment.
+    """
+    candidate = min(float(rule["soft_threshold"]), tau)
+    sustained_s, max_gap_s = float(rule["sustained_s"]), float(rule["max_gap_s"])
+    above: float | None = None
+    previous = -math.inf
+    committed = False
+    for t, s in observations:
+        above = advance_sustain(above, previous, t, s, candidate, max_gap_s)
+        previous = t
+        committed = committed or sustained(above, t, t, sustained_s, max_gap_s)
+        if committed and s >= tau:
             return float(t), float(s)
     return None
 
 
-def committed_track(tracks: Sequence[Record], tau: float) -> Record | None:
-    """The track a threshold of ``tau`` would have committed to: the first to reach it in time
-    (ties: the higher score), as the behavior tree commits to the first sustained detection."""
+def committed_track(tracks: Sequence[Record], tau: float, rule: Mapping[str, float]) -> Record | None:
+    """The track a robot confirming at ``tau`` would have committed to: the first that passes both
+    stages of :func:`confirmation_time` (ties: the higher score)."""
     best: tuple[float, float, Record] | None = None
     for track in tracks:
-        crossing = first_crossing(track["steps"], tau)
-        if crossing is not None and (best is None or (crossing[0], -crossing[1]) < (best[0], -best[1])):
-            best = (crossing[0], crossing[1], track)
+        if "observations" not in track:
+            raise ValueError("a track without observations was recorded by an older harness; rerun it")
+        confirmed = confirmation_time(track["observations"], tau, rule)
+        if confirmed is not None and (best is None or (confirmed[0], -confirmed[1]) < (best[0], -best[1])):
+            best = (confirmed[0], confirmed[1], track)
     return None if best is None else best[2]
+
+
+def target_observed(record: Record) -> bool:
+    """The target was in view in some frame, or behind some track (the condition that makes FN, not TN)."""
+    return bool(record["target_seen"]) or any(t["target"] for t in record.get("tracks") or [])
 
 
 def posthoc_label(record: Record, tau: float) -> Label:
     """Thesis table 12 at threshold ``tau`` from the recorded tracks of one query.
 
-    TP: the committed track's instance is a target; FP: it is another object (or a hallucination);
-    FN: no track reached ``tau`` although the target was observed (visible in some frame, or behind
-    some track); TN: no track reached ``tau`` and the target was never observed.
+    TP: the committed track (:func:`committed_track`, the robot's own rule) is a target; FP: it is
+    another object (or a hallucination); FN: no track was committed although the target was observed
+    (:func:`target_observed`); TN: nothing committed and the target never observed.
     """
     tracks = record.get("tracks") or []
-    chosen = committed_track(tracks, tau)
+    chosen = committed_track(tracks, tau, _rule(record)) if tracks else None
     if chosen is not None:
         return "TP" if chosen["target"] else "FP"
-    observed = bool(record["target_seen"]) or any(t["target"] for t in tracks)
-    return "FN" if observed else "TN"
+    return "FN" if target_observed(record) else "TN"
 
 
 def online_label(record: Record) -> Label:
@@ -190,18 +228,31 @@ def confusion(labels: Iterable[Label]) -> dict[Label, int]:
     return {label: counts.get(label, 0) for label in LABELS}
 
 
+def fp_target_never_seen(records: Iterable[Record], label: Callable[[Record], Label]) -> int:
+    """FP labels among the queries whose target was never observed: the numerator of the restricted FPR."""
+    return sum(1 for r in records if not target_observed(r) and label(r) == "FP")
+
+
 @dataclass(frozen=True)
 class DetectionScores:
-    """Precision, recall, F1 and false-positive rate (thesis eqs. 43 to 46); NaN where undefined."""
+    """Precision, recall, F1 and false-positive rate (thesis eqs. 43 to 46); NaN where undefined.
+
+    ``fpr`` is eq. 46 over all queries: FP / (FP + TN), where FP also counts queries in which the target
+    was observed (a wrong object committed before the target), so TN can be 0 and FPR 1.
+    ``fpr_never_seen`` restricts FP to the queries whose target was never observed, the thesis's
+    "false-commit rate under non-observability" (section 4.5): FP_unseen / (FP_unseen + TN).
+    """
 
     precision: float
     recall: float
     f1: float
     fpr: float
+    fpr_never_seen: float
 
 
-def detection_scores(counts: Mapping[Label, int]) -> DetectionScores:
-    """Thesis eqs. 43 (precision), 44 (recall), 45 (F1) and 46 (FPR) from confusion counts."""
+def detection_scores(counts: Mapping[Label, int], fp_never_seen: int | None = None) -> DetectionScores:
+    """Thesis eqs. 43 (precision), 44 (recall), 45 (F1) and 46 (FPR, both readings) from confusion
+    counts; ``fp_never_seen`` (:func:`fp_target_never_seen`) gives the restricted FPR, NaN without it."""
     tp, fp, fn, tn = (counts[k] for k in LABELS)
     precision = tp / (tp + fp) if tp + fp else math.nan
     recall = tp / (tp + fn) if tp + fn else math.nan
@@ -211,7 +262,12 @@ def detection_scores(counts: Mapping[Label, int]) -> DetectionScores:
         else math.nan
     )
     fpr = fp / (fp + tn) if fp + tn else math.nan
-    return DetectionScores(precision, recall, f1, fpr)
+    unseen = math.nan
+    if fp_never_seen is not None:
+        if not 0 <= fp_never_seen <= fp:
+            raise ValueError(f"fp_never_seen ({fp_never_seen}) must lie between 0 and FP ({fp})")
+        unseen = fp_never_seen / (fp_never_seen + tn) if fp_never_seen + tn else math.nan
+    return DetectionScores(precision, recall, f1, fpr, unseen)
 
 
 def pr_curve(

@@ -9,7 +9,8 @@ class's method; the runner calls through the instance, so it calls the probe, wh
 - :class:`DetectionProbe` records, per detection track of the coordinator, the fused score s_fused
   (thesis eq. 38) each time an observation arrives, and which simulator instance the track's
   observations came from (the sim detector backend reports the truth id behind each detection). That
-  is what the precision-recall analysis of E4 sweeps its threshold over.
+  is what the precision-recall analysis of E4 sweeps its threshold over, replaying the robot's own
+  commitment rule (sustain time, two-stage confirmation) on each track's observations.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from sage.services.coordinator.config import DetectionConfig
 from sage.services.coordinator.core import CoordinatorCore
 from sage.services.detector.core import DetectionResult
 from sage.stack import Cores
@@ -76,11 +78,12 @@ class StageClock:
 
 @dataclass
 class TrackRecord:
-    """One coordinator detection track: its running maximum of s_fused over time, and its truth."""
+    """One coordinator detection track: its s_fused at every observation, and its truth."""
 
     track_id: int
-    steps: list[tuple[float, float]] = field(default_factory=list)
-    """(seconds since the query started, new maximum of s_fused) each time the maximum rose."""
+    observations: list[tuple[float, float]] = field(default_factory=list)
+    """(seconds since the query started, s_fused) for every observation of the track: what the
+    sustain rule is replayed on post hoc."""
     truth_weight: dict[int, float] = field(default_factory=dict)
     """Summed detector confidence per simulator instance id (0: hallucination) of its observations."""
 
@@ -91,7 +94,7 @@ class TrackRecord:
 
     @property
     def max_score(self) -> float:
-        return self.steps[-1][1] if self.steps else 0.0
+        return max((s for _, s in self.observations), default=0.0)
 
 
 class DetectionProbe:
@@ -137,8 +140,7 @@ class DetectionProbe:
             record = self._tracks.setdefault(track.track_id, TrackRecord(track.track_id))
             tid = int(truth[node.instance_id - 1])
             record.truth_weight[tid] = record.truth_weight.get(tid, 0.0) + float(node.confidence)
-            if track.s_fused > record.max_score:
-                record.steps.append((round(stamp_s - self._start_s, 3), float(track.s_fused)))
+            record.observations.append((round(stamp_s - self._start_s, 3), float(track.s_fused)))
 
     def tracks(self) -> list[TrackRecord]:
         return [self._tracks[k] for k in sorted(self._tracks)]
@@ -175,10 +177,20 @@ def track_json(
     record: TrackRecord, categories: Mapping[int, str], targets: Collection[str]
 ) -> dict[str, Any]:
     """A track as stored in the results: truth instance, whether it is a target (an instance of one
-    of the query's ``targets`` categories), score steps."""
+    of the query's ``targets`` categories), and (time, s_fused) of every observation."""
     return {
         "track": record.track_id,
         "truth": record.truth_id,
         "target": categories.get(record.truth_id) in targets,
-        "steps": [[t, round(s, 4)] for t, s in record.steps],
+        "observations": [[t, round(s, 4)] for t, s in record.observations],
+    }
+
+
+def commit_rule(config: DetectionConfig) -> dict[str, float]:
+    """The robot's commitment rule as stored with each query, so post-hoc labels replay the run's own."""
+    return {
+        "soft_threshold": config.soft_threshold,
+        "hard_threshold": config.hard_threshold,
+        "sustained_s": config.sustained_s,
+        "max_gap_s": config.max_gap_s,
     }

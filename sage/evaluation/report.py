@@ -9,9 +9,10 @@ against the shortest path. Every number comes from the simulator's sensor models
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -34,10 +35,12 @@ from .metrics import (
     FAILURE_MODES,
     LABELS,
     ArmSummary,
+    Label,
     Record,
     component_time,
     confusion,
     detection_scores,
+    fp_target_never_seen,
     group_by_arm,
     online_label,
     posthoc_label,
@@ -45,7 +48,7 @@ from .metrics import (
     stage_latency,
     summarize_arm,
 )
-from .paths import shortest_path_xy
+from .paths import any_angle_path
 from .results import ResultStore, finite_json, read_run_json
 from .success_region import success_region
 
@@ -141,19 +144,21 @@ def _navigation(summaries: Mapping[str, ArmSummary], out: Path) -> list[str]:
         "## Success rate and SPL",
         "",
         "Standard success: declared found, within 1.0 m of a target instance, the instance visible in the "
-        "final frame. Thesis success: a target instance visible in the final frame. SPL (eq. 41) uses the "
-        "shortest geodesic path to the nearest cell from which success is possible. *Mean*: over all "
-        "queries; *median [IQR]*: over per-episode means (eq. 42).",
+        "final frame. Thesis success: declared found (correct termination; a timeout is no success) with "
+        "a target instance visible in the final frame, wherever the robot stands. SPL (eq. 41) uses the "
+        "any-angle shortest path to the nearest cell from which success is possible. *Mean*: over all "
+        "queries; *median [IQR]*: over per-episode means (eq. 42); *p < l*: queries whose executed path "
+        "is shorter than the shortest one (their l / max(l, p) is capped at 1).",
         "",
         "| arm | episodes | queries | SR mean | SR median [IQR] | SPL mean | SPL median [IQR] | SR (thesis) | "
-        "SPL (thesis) | path (m) | time (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "SPL (thesis) | path (m) | time (s) | p < l |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summaries.values():
         lines.append(
             f"| {s.arm} | {s.episodes} | {s.queries} | {s.sr:.3f} | {_spread(s.sr_episodes)} | {s.spl:.3f} | "
             f"{_spread(s.spl_episodes)} | {s.sr_thesis:.3f} | {s.spl_thesis:.3f} | {s.mean_path_m:.1f} | "
-            f"{s.mean_sim_time_s:.0f} |"
+            f"{s.mean_sim_time_s:.0f} | {s.path_below_shortest} |"
         )
     _plot_sr_spl(summaries, out / "sr_spl.png")
     return [*lines, "", "![SR and SPL per arm](sr_spl.png)", ""]
@@ -209,31 +214,41 @@ def _detection(arms: Mapping[str, Sequence[Record]], out: Path) -> dict[str, Any
     lines = [
         "## Detection fusion: confusion matrices and precision-recall",
         "",
-        "Thesis table 12 per query, post hoc at threshold tau from the recorded per-track maxima of s_fused: "
-        "**TP** the first track to reach tau is a target instance, **FP** it is another object or a "
-        "hallucination, **FN** no track reached tau although the target was observed, **TN** no track "
-        "reached tau and the target was never observed. *Online* labels come from the run's own outcome at "
-        "its confirmation threshold (TP success, FP stopped at a wrong object, FN ignored target, TN the "
-        "neutral cases). Precision, recall, F1 and FPR are eqs. 43 to 46.",
+        "Thesis table 12 per query, post hoc at threshold tau, replaying the robot's own commitment rule "
+        "on each track's recorded s_fused: a track counts once it stayed at or above the candidate "
+        "threshold (the run's soft threshold, at most tau) for the sustain time and was then observed at "
+        "or above tau. **TP** the first such track is a target instance, **FP** it is another object or a "
+        "hallucination, **FN** none although the target was observed, **TN** none and the target was "
+        "never observed. *Online* labels come from the run's own outcome at its confirmation threshold "
+        "(TP success, FP stopped at a wrong object, FN ignored target, TN the neutral cases). Precision, "
+        "recall, F1 and FPR are eqs. 43 to 46. *FPR (all)* is FP / (FP + TN) over all queries, so a wrong "
+        "object committed while the target was in view counts and TN can be 0; *FPR (unseen)* counts only "
+        "the FP of queries whose target was never observed, the thesis's false-commit rate under "
+        "non-observability.",
         "",
-        "| arm | tau | P | R | F1 | FPR | TP | FP | FN | TN |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| arm | tau | P | R | F1 | FPR (all) | FPR (unseen) | TP | FP | FN | TN | FP unseen |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     table: dict[str, Any] = {}
     for arm, records in arms.items():
-        rows = [
-            (f"{tau:.1f}", confusion(posthoc_label(r, tau) for r in records)) for tau in CONFUSION_THRESHOLDS
+        labelers: list[tuple[str, Callable[[Record], Label]]] = [
+            (f"{tau:.1f}", functools.partial(posthoc_label, tau=tau)) for tau in CONFUSION_THRESHOLDS
         ]
-        rows.append(("online", confusion(online_label(r) for r in records)))
+        labelers.append(("online", online_label))
         table[arm] = {}
-        for tau_label, counts in rows:
-            sc = detection_scores(counts)
+        for tau_label, label in labelers:
+            counts = confusion(label(r) for r in records)
+            unseen = fp_target_never_seen(records, label)
+            sc = detection_scores(counts, unseen)
             entry: dict[str, float] = {**asdict(sc)}
             entry.update({str(k): float(v) for k, v in counts.items()})
+            entry["FP_never_seen"] = float(unseen)
             table[arm][tau_label] = entry
             lines.append(
                 f"| {arm} | {tau_label} | {_num(sc.precision)} | {_num(sc.recall)} | {_num(sc.f1)} | "
-                f"{_num(sc.fpr)} | " + " | ".join(str(counts[k]) for k in LABELS) + " |"
+                f"{_num(sc.fpr)} | {_num(sc.fpr_never_seen)} | "
+                + " | ".join(str(counts[k]) for k in LABELS)
+                + f" | {unseen} |"
             )
     curves = {arm: pr_curve(records) for arm, records in arms.items()}
     _plot_pr(curves, out / "pr_curves.png")
@@ -311,7 +326,7 @@ def _trajectories(
         "",
         "The successful queries with the longest shortest paths, one per episode, of the first configured "
         "arm that perceives: executed path (red; start green, end square) against the shortest path "
-        "(blue, dashed).",
+        "(any-angle, blue, dashed).",
         "",
     ]
     for r in picks:
@@ -319,7 +334,7 @@ def _trajectories(
         scene = generate_scene(int(r["scene_seed"]))
         sim = SimCore(scene, stack.sim, int(r["start_index"]))
         start = (float(r["start_pose"][0]), float(r["start_pose"][1]))
-        shortest = shortest_path_xy(
+        shortest, _ = any_angle_path(
             sim.ground_truth, success_region(sim, r.get("categories") or r["category"]).mask, start
         )
         figure = f"trajectory_{r['scene_seed']}_{r['start_index']}_{r['query_index']}_{_slug(r['arm'])}.png"
@@ -440,7 +455,7 @@ def _plot_confusion(arms: Mapping[str, Sequence[Record]], path: Path, tau: float
             label = ("TP", "FP", "FN", "TN")[2 * i + j]
             ax.text(j, i, f"{label}\n{v}", ha="center", va="center", fontsize=9, color=color)
         ax.set_xticks([0, 1], ["target", "other / unseen"], fontsize=7)
-        ax.set_yticks([0, 1], ["committed", "none >= tau"], fontsize=7)
+        ax.set_yticks([0, 1], ["committed", "none committed"], fontsize=7)
         ax.set_title(f"{arm}\ntau {tau}", fontsize=8)
     _save(fig, path)
 

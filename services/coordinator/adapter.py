@@ -24,12 +24,15 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+import numpy as np
+
 from sage.common.config import ServiceSettings
 from sage.common.errors import ErrorCode, RpcError, SageError
 from sage.common.ports import Client
 from sage.common.schemas import (
     Ack,
     Empty,
+    GraphNode,
     Header,
     Image,
     ImageSet,
@@ -43,6 +46,7 @@ from sage.common.schemas import (
     OccupancyGrid,
     PoseStamped,
     SearchAccepted,
+    SearchMap,
     SearchRequest,
     SearchResult,
     SearchStatus,
@@ -50,6 +54,7 @@ from sage.common.schemas import (
     TaskPrompt,
     TaskRef,
 )
+from sage.common.schemas.base import MAX_NODES
 from sage.common.service import Service
 from sage.common.stamps import StampClock, check_not_ahead
 from sage.services.coordinator.commands import (
@@ -62,6 +67,7 @@ from sage.services.coordinator.commands import (
 )
 from sage.services.coordinator.config import CoordinatorServiceConfig
 from sage.services.coordinator.core import CoordinatorCore, Pose2D, TaskStatus
+from sage.services.coordinator.nodes import SearchNode
 from sage.services.coordinator.observations import (
     detections_from_wire,
     memory_nodes_from_wire,
@@ -110,6 +116,8 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
         ports.subscribe("detections", self._on_detections)
         self._pub_prompt = ports.publisher("prompt")
         self._pub_status = ports.publisher("status")
+        self._pub_map = ports.publisher("map")
+        self._pub_nodes = ports.publisher("nodes")
         ports.serve("start", self._start)
         ports.serve("cancel", self._cancel)
         ports.serve("status", self._status_request)
@@ -131,6 +139,8 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
     def on_activate(self) -> None:
         self.add_loop("tick", self.config.coordinator.tick_rate_hz, self._tick)
         self.add_loop("status", self.config.status_rate_hz, lambda: self._pub_status(self._status()))
+        if self.config.maps_rate_hz > 0:
+            self.add_loop("maps", self.config.maps_rate_hz, self._publish_maps)
 
     def on_deactivate(self) -> None:
         self._presence.close()
@@ -391,6 +401,50 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
 
     def _header(self) -> Header:
         return Header(robot_id=self.config.robot_id, stamp_s=self._now_s)
+
+    def _publish_maps(self) -> None:
+        """The running search's value map and weighed nodes, for viewers (the ROS 2 bridge's RViz topics)."""
+        with self._lock:
+            published = self.core.published_map()
+            nodes = self.core.published_nodes() if published is not None else []
+        if published is None:
+            return
+        header, geometry = self._header(), published.geometry
+        self._pub_map(
+            SearchMap(
+                header=header,
+                task_id=published.task_id,
+                prompt=published.prompt,
+                resolution_m=geometry.resolution_m,
+                origin_xy=(geometry.origin_x_m, geometry.origin_y_m),
+                value=np.clip(published.value, 0.0, 1.0).astype(np.float32),
+                confidence=np.clip(published.confidence, 0.0, 1.0).astype(np.float32),
+            )
+        )
+        ranked = sorted(nodes, key=lambda n: -n.score)[:MAX_NODES]
+        self._pub_nodes(
+            NodeArray(
+                header=header,
+                task_id=published.task_id,
+                prompt=published.prompt,
+                nodes=[wire_node(i, n) for i, n in enumerate(ranked)],
+            )
+        )
+
+
+def wire_node(index: int, node: SearchNode) -> GraphNode:
+    """A weighed node as ``search/nodes`` carries it; ``index`` (its rank) is its id there."""
+    return GraphNode(
+        id=index,
+        position=node.position,
+        score=node.score,
+        source=node.source,
+        observed=node.observed,
+        s_det=node.s_det,
+        s_map=node.s_map,
+        s_mem=node.s_mem,
+        s_fused=node.s_fused,
+    )
 
 
 def _unit(value: float | None) -> float:

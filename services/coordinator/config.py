@@ -17,6 +17,12 @@ from sage.common.config import ServiceSettings, StrictModel
 FusionVariant = Literal["detector", "detector+map", "detector+memory", "all"]
 """Which terms of the weighted Noisy-OR (thesis eq. 34) are used; the E4 ablation switches this."""
 
+ValueFusion = Literal["sage", "vlfm"]
+"""How a similarity sample enters the value map: thesis eqs. 13 to 15, or VLFM's value_map.py."""
+
+FrontierRanking = Literal["sage", "value", "nearest"]
+"""How frontiers are ranked: eqs. 26 to 31 (SAGE), value alone (VLFM), geodesic path cost (nearest)."""
+
 
 class CameraConfig(StrictModel):
     """The robot's camera as the coordinator sees it: the one source of the HFOV its maps cast with."""
@@ -71,6 +77,17 @@ class FrontierConfig(StrictModel):
         description="lower bound of a frontier's score before eq. 31 (author's implementation), so that "
         "proximity still ranks frontiers when the value map is empty or the scorer is down",
     )
+    value_pooling: Literal["max", "median"] = Field(
+        default="max",
+        description="how the value map is pooled within value_query_radius_m of a frontier: 'max' "
+        "(algorithm 2) or 'median' of the cells with a value above 0 (VLFM's sort_waypoints)",
+    )
+    ranking: FrontierRanking = Field(
+        default="sage",
+        description="'sage': eqs. 26 to 31 (score floor, proximity, costmap, beta); 'value': the pooled "
+        "value alone, highest first (VLFM); 'nearest': shortest path on the inflated map from the robot, "
+        "nearest first (classic frontier exploration)",
+    )
 
     @model_validator(mode="after")
     def _sizes_ordered(self) -> FrontierConfig:
@@ -102,6 +119,18 @@ class ValueMapConfig(StrictModel):
     )
     decay_min_translation_m: float = Field(
         default=0.05, ge=0.0, description="delta_move of algorithm 4: one decay step per this much travel"
+    )
+    fusion: ValueFusion = Field(
+        default="sage",
+        description="'sage': eqs. 13 to 15 (Gaussian angular confidence, gain alpha, decayed max "
+        "confidence); 'vlfm': VLFM's value map (cos^2 confidence over the FOV, confidence-weighted "
+        "average of stored and new value, no decay; the gain, sigma and decay fields are then unused)",
+    )
+    vlfm_use_max_confidence: bool = Field(
+        default=False,
+        description="with fusion 'vlfm': VLFM's use_max_confidence switch (its experiments' default "
+        "false): a cell takes the new value and confidence where the new confidence is higher, instead "
+        "of the weighted average",
     )
 
 
@@ -152,7 +181,7 @@ class RelevanceMapConfig(StrictModel):
     suppress: bool = Field(
         default=True,
         description="false: the map still accumulates (status, pictures) but withholds no node, as in "
-        "methods without relevance filtering (the VLFM-like and nearest-frontier baselines)",
+        "methods without relevance filtering (the VLFM, SAGE-without-memory and nearest-frontier baselines)",
     )
 
     @model_validator(mode="after")
@@ -266,6 +295,11 @@ class DetectionConfig(StrictModel):
         default=2,
         ge=1,
         description="approach attempts per track; a rejected track needs s_fused >= hard to retry",
+    )
+    verification: bool = Field(
+        default=True,
+        description="two-stage confirmation (thesis 5.4): after the approach, a fresh detection at the "
+        "hard threshold; false: declared found on arrival, single-stage as in VLFM",
     )
 
     @model_validator(mode="after")
@@ -411,6 +445,13 @@ class CoordinatorServiceConfig(ServiceSettings):
     coordinator: CoordinatorConfig = Field(default_factory=CoordinatorConfig)
     status_rate_hz: float = Field(
         default=2.0, gt=0.0, le=100.0, description="search/status publications per second"
+    )
+    maps_rate_hz: float = Field(
+        default=1.0,
+        ge=0.0,
+        le=10.0,
+        description="search/map and search/nodes publications per second while a search runs, for "
+        "viewers (the ROS 2 bridge's value map and markers); 0: off",
     )
     nav_wall_factor: float = Field(
         default=4.0,

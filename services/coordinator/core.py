@@ -99,6 +99,17 @@ class TaskRecord:
 
 
 @dataclass(frozen=True)
+class PublishedMap:
+    """The target prompt's value map and the confidence map of the running search (``search/map``)."""
+
+    task_id: str
+    prompt: str
+    geometry: GridGeometry
+    value: np.ndarray
+    confidence: np.ndarray
+
+
+@dataclass(frozen=True)
 class CoordinatorSnapshot:
     """Copies of the current maps and node sets, for visualisation (``view.render_views``)."""
 
@@ -367,6 +378,27 @@ class CoordinatorCore:
     def _activity(self) -> str:
         leaf = None if self._tree is None else running_leaf(self._tree)
         return "" if leaf is None else leaf.name
+
+    def published_map(self) -> PublishedMap | None:
+        """The running search's target value map and confidence, for viewers; None without a search or grid.
+
+        Lighter than :meth:`snapshot` (one channel, no exploration or relevance grids), so the adapter can
+        publish it every second while a search runs.
+        """
+        world, bb = self.world, self._bb
+        if bb is None or bb.outcome != "running" or world.geometry is None:
+            return None
+        return PublishedMap(
+            task_id=bb.task.task_id,
+            prompt=bb.task.prompt,
+            geometry=world.geometry,
+            value=world.value_map.values(0),
+            confidence=world.value_map.confidence(),
+        )
+
+    def published_nodes(self) -> list[SearchNode]:
+        """What the search weighs now: its ranked frontier and memory candidates, then its detection tracks."""
+        return [*self.world.candidates, *self.world.detection_nodes]
 
     def snapshot(self) -> CoordinatorSnapshot:
         """Copies of the maps and node sets for pictures (``view.render_views``); not for the tick loop."""

@@ -59,6 +59,39 @@ class DetectionTrack:
         )
 
 
+def advance_sustain(
+    above_since_s: float | None,
+    previous_seen_s: float,
+    stamp_s: float,
+    s_fused: float,
+    threshold: float,
+    max_gap_s: float,
+) -> float | None:
+    """The sustain timer of a track after an observation at ``stamp_s`` fused to ``s_fused``.
+
+    It starts when the track rises to ``threshold``, restarts after a gap longer than ``max_gap_s``
+    since the previous observation (``-inf`` for none), and stops (None) when the track falls below.
+    One function for the behavior tree and for the evaluation's post-hoc labels, so that both apply
+    the same rule.
+    """
+    if s_fused < threshold:
+        return None
+    if above_since_s is None or stamp_s - previous_seen_s > max_gap_s:
+        return stamp_s
+    return above_since_s
+
+
+def sustained(
+    above_since_s: float | None, last_seen_s: float, now_s: float, sustained_s: float, max_gap_s: float
+) -> bool:
+    """Above the threshold for ``sustained_s`` without a gap, and seen within ``max_gap_s`` of now."""
+    return (
+        above_since_s is not None
+        and last_seen_s - above_since_s >= sustained_s
+        and now_s - last_seen_s <= max_gap_s
+    )
+
+
 class DetectionTracker:
     """All detection tracks of the current task."""
 
@@ -129,18 +162,20 @@ class DetectionTracker:
         s_map, s_mem, s_fused = fuse(xy, np.array([t.s_det for t, _ in touched]))
         for (track, previous_seen), m, e, f in zip(touched, s_map, s_mem, s_fused, strict=True):
             track.s_map, track.s_mem, track.s_fused = float(m), float(e), float(f)
-            if track.s_fused < soft_threshold:
-                track.above_since_s = None
-            elif track.above_since_s is None or stamp_s - previous_seen > self.config.max_gap_s:
-                track.above_since_s = stamp_s
+            track.above_since_s = advance_sustain(
+                track.above_since_s,
+                previous_seen,
+                stamp_s,
+                track.s_fused,
+                soft_threshold,
+                self.config.max_gap_s,
+            )
         return [t for t, _ in touched]
 
     def is_sustained(self, track: DetectionTrack, now_s: float) -> bool:
         """Above the soft threshold for ``sustained_s`` without a gap, and seen within ``max_gap_s``."""
-        return (
-            track.above_since_s is not None
-            and track.last_seen_s - track.above_since_s >= self.config.sustained_s
-            and now_s - track.last_seen_s <= self.config.max_gap_s
+        return sustained(
+            track.above_since_s, track.last_seen_s, now_s, self.config.sustained_s, self.config.max_gap_s
         )
 
     def may_attempt(self, track: DetectionTrack, hard_threshold: float) -> bool:

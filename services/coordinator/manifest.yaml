@@ -37,6 +37,14 @@ outputs:
     key: sage/<robot>/search/status
     message: sage.SearchStatus
     description: phase, outcome, goal, best scores, elapsed time and sources alive, while a search runs
+  - name: map
+    key: sage/<robot>/search/map
+    message: sage.SearchMap
+    description: 'the running search''s target value map and its confidence (float32 in [0, 1]), at maps_rate_hz, for viewers'
+  - name: nodes
+    key: sage/<robot>/search/nodes
+    message: sage.NodeArray
+    description: 'the running search''s weighed frontier and memory candidates, then its detection tracks, best first, at maps_rate_hz'
 queryables:
   - name: start
     key: sage/<robot>/search/start
@@ -98,11 +106,15 @@ config:
   coordinator.frontiers.match_distance_m: {default: 0.5, description: 'd_match for keeping frontier ids over time'}
   coordinator.frontiers.value_query_radius_m: {default: 0.3, description: 'r of algorithm 2 (max-pooling radius)'}
   coordinator.frontiers.score_floor: {default: 0.02, description: 'lower bound of a frontier''s score before eq. 31 (author''s implementation), so that proximity still ranks frontiers when the value map is empty or the scorer is down'}
+  coordinator.frontiers.value_pooling: {default: max, description: 'how the value map is pooled within value_query_radius_m of a frontier: ''max'' (algorithm 2) or ''median'' of the cells with a value above 0 (VLFM''s sort_waypoints)'}
+  coordinator.frontiers.ranking: {default: sage, description: '''sage'': eqs. 26 to 31 (score floor, proximity, costmap, beta); ''value'': the pooled value alone, highest first (VLFM); ''nearest'': shortest path on the inflated map from the robot, nearest first (classic frontier exploration)'}
   coordinator.value_map.max_range_m: {default: 10.0, description: 'cells farther than this are not updated'}
   coordinator.value_map.angular_sigma_fraction_of_fov: {default: 0.125, description: 'sigma of eq. 13 = camera.hfov_deg * this; 0.125 is the author''s (hfov / 2) / 4'}
   coordinator.value_map.update_gain: {default: 0.01, description: 'alpha of eq. 14 (DESIGN.md: to be tuned)'}
   coordinator.value_map.decay: {default: 0.999, description: 'lambda of eq. 15; 1.0 is used while observing (spinning in place)'}
   coordinator.value_map.decay_min_translation_m: {default: 0.05, description: 'delta_move of algorithm 4: one decay step per this much travel'}
+  coordinator.value_map.fusion: {default: sage, description: '''sage'': eqs. 13 to 15 (Gaussian angular confidence, gain alpha, decayed max confidence); ''vlfm'': VLFM''s value map (cos^2 confidence over the FOV, confidence-weighted average of stored and new value, no decay; the gain, sigma and decay fields are then unused)'}
+  coordinator.value_map.vlfm_use_max_confidence: {default: false, description: 'with fusion ''vlfm'': VLFM''s use_max_confidence switch (its experiments'' default false): a cell takes the new value and confidence where the new confidence is higher, instead of the weighted average'}
   coordinator.relevance.exploration.sector_fov_deg: {default: 70.0, description: 'width of the sector that accumulates relevance (thesis: 70 degrees); a parameter of the method, not the camera''s field of view (camera.hfov_deg)'}
   coordinator.relevance.exploration.max_range_m: {default: 3.0, description: 'cells farther than this accumulate nothing'}
   coordinator.relevance.exploration.radial_sigma_fraction_of_range: {default: 0.2, description: 'sigma_r of eq. 39 = max_range_m * this'}
@@ -163,6 +175,7 @@ config:
   coordinator.detection.verify_timeout_s: {default: 2.0, description: 'time after realignment to receive a detection at the hard threshold'}
   coordinator.detection.verify_radius_m: {default: 1.0, description: 'verifying observations must lie this close'}
   coordinator.detection.max_attempts: {default: 2, description: 'approach attempts per track; a rejected track needs s_fused >= hard to retry'}
+  coordinator.detection.verification: {default: true, description: 'two-stage confirmation (thesis 5.4): after the approach, a fresh detection at the hard threshold; false: declared found on arrival, single-stage as in VLFM'}
   coordinator.behavior.approach_min_distance_m: {default: 0.5, description: 'ApproachPoseAdjustor ring, inner'}
   coordinator.behavior.approach_max_distance_m: {default: 0.8, description: 'ApproachPoseAdjustor ring, outer: the success radius (1.0 m) less the navigation goal tolerance (0.15 m) and a margin'}
   coordinator.behavior.approach_los_ignore_m: {default: 0.4, description: 'line-of-sight checks ignore this much next to an object (its own footprint)'}
@@ -184,6 +197,7 @@ config:
   coordinator.behavior.top_k: {default: 10, description: 'memory retrieval top-k (DESIGN.md section 6)'}
   coordinator.behavior.default_time_limit_s: {default: 300.0, description: 'time limit when a task names none'}
   status_rate_hz: {default: 2.0, description: 'search/status publications per second'}
+  maps_rate_hz: {default: 1.0, description: 'search/map and search/nodes publications per second while a search runs, for viewers; 0: off'}
   nav_wall_factor: {default: 4.0, description: 'a nav request waits this many times its sim-time timeout in wall seconds, plus 10 s (a paced sim runs slower than real time)'}
   memory_timeout_s: {default: 5.0, description: 'how long a memory query may take before it is given up'}
   result_settle_s: {default: 2.0, description: 'wall seconds a finished search waits for its cancelled navigation to report the path it drove'}

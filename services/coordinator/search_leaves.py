@@ -373,13 +373,19 @@ class RealignToObject(_SpinSequence):
 
 
 class VerifyDetection(StatefulAction[SearchBlackboard]):
-    """SUCCESS once a detection received after realignment, near the target, reaches the hard threshold."""
+    """SUCCESS once a detection received after realignment, near the target, reaches the hard threshold.
+
+    With ``detection.verification`` off it succeeds at once: single-stage confirmation, as in VLFM, where
+    the first detection at the threshold is approached and declared on arrival.
+    """
 
     def __init__(self, name: str) -> None:
         super().__init__(name)
         self._since_s = 0.0
 
     def on_start(self, bb: SearchBlackboard) -> Status:
+        if not bb.config.detection.verification:
+            return Status.SUCCESS
         self._since_s = bb.now_s
         bb.phase = "verifying"
         return self.on_running(bb)

@@ -6,6 +6,13 @@ confidence map shared by all channels, since confidence depends only on the view
 similarity sample updates only the cells visible from its camera pose (ray cast in the SLAM grid), so an
 update costs the area of one field of view, not the whole grid.
 
+With ``value_map.fusion: vlfm`` the same map runs VLFM's update instead (Yokoyama et al. 2024,
+bdaiinstitute/vlfm ``vlfm/mapping/value_map.py``), for the faithful VLFM baseline: the confidence of a
+cell is cos^2 of its bearing scaled so the FOV edge maps to pi/2, lifted to [0.25, 1]; a new confidence
+below 0.35 that is also below the stored one is ignored; otherwise value and confidence become the
+confidence-weighted averages of stored and new (or, with ``vlfm_use_max_confidence``, the new ones where
+the new confidence is higher). VLFM has no decay.
+
 The temporal decay of algorithm 4 multiplies the whole map. Doing that literally would touch every cell
 at every step, so the map is stored divided by the product of all decay factors so far (``_scale``):
 decaying is then one multiplication of that scalar, and a rare renormalisation keeps the numbers in range.
@@ -25,6 +32,10 @@ from .grid import disk_cells, remap
 from .visibility import VisibilityCaster
 
 _RENORMALISE_BELOW = 1e-3
+VLFM_MIN_CONFIDENCE = 0.25
+"""VLFM ``ValueMap._min_confidence``: the confidence at the edge of the field of view."""
+VLFM_DECISION_THRESHOLD = 0.35
+"""VLFM ``ValueMap._decision_threshold``: weaker new confidences that are below the stored one are ignored."""
 
 
 def angular_confidence(bearing_rad: np.ndarray, sigma_rad: float) -> np.ndarray:
@@ -45,6 +56,32 @@ def fused_value(value: np.ndarray, c_obs: np.ndarray, similarity: float, gain: f
 def fused_confidence(confidence: np.ndarray, c_obs: np.ndarray, decay: float) -> np.ndarray:
     """Thesis eq. 15: C_t = max(lambda C_{t-1}, C_obs), so strong past observations are not diluted."""
     return np.maximum(decay * confidence, c_obs)
+
+
+def vlfm_confidence(bearing_rad: np.ndarray, hfov_rad: float) -> np.ndarray:
+    """VLFM's confidence cone: the bearing mapped from [0, hfov / 2] to [0, pi / 2], cos^2 of that,
+    mapped from [0, 1] to [0.25, 1] (``_get_confidence_mask``)."""
+    angle = np.abs(np.asarray(bearing_rad, dtype=np.float64)) / (0.5 * hfov_rad) * (0.5 * math.pi)
+    return VLFM_MIN_CONFIDENCE + (1.0 - VLFM_MIN_CONFIDENCE) * np.square(np.cos(angle))
+
+
+def vlfm_fuse(
+    value: np.ndarray, confidence: np.ndarray, c_new: np.ndarray, scores: np.ndarray, use_max_confidence: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """VLFM ``ValueMap._fuse_new_data`` (fusion type "default") for K channels of N cells.
+
+    ``value`` (K, N), ``confidence`` and ``c_new`` (N,), ``scores`` (K,). Returns the new (value,
+    confidence). A cell with stored and new confidence 0 stays (0, 0), as VLFM's ``nan_to_num`` leaves it.
+    """
+    c_new = np.where((c_new < VLFM_DECISION_THRESHOLD) & (c_new < confidence), 0.0, c_new)
+    s = np.asarray(scores, dtype=np.float64)[:, None]
+    if use_max_confidence:
+        higher = c_new > confidence
+        return np.where(higher[None], s, value), np.where(higher, c_new, confidence)
+    total = confidence + c_new
+    safe = np.where(total > 0.0, total, 1.0)
+    w_old, w_new = np.where(total > 0.0, confidence / safe, 0.0), np.where(total > 0.0, c_new / safe, 0.0)
+    return value * w_old[None] + s * w_new[None], confidence * w_old + c_new * w_new
 
 
 class ValueMap:
@@ -129,10 +166,6 @@ class ValueMap:
                 f"expected {self.n_channels} similarity values (one per prompt), got {scores.size}"
             )
 
-        decay = self._motion_gated_decay(x_m, y_m, observing)
-        previous_scale = self._scale
-        self._scale *= decay  # step (a) for every cell at once
-
         cells = caster.cast(
             occupancy,
             self.geometry,
@@ -146,6 +179,14 @@ class ValueMap:
             np.abs(cells.bearing_rad) <= 0.5 * self.hfov_rad
         )
         rows, cols = cells.rows[in_view], cells.cols[in_view]
+        if self.config.fusion == "vlfm":
+            return self._update_vlfm(
+                rows, cols, vlfm_confidence(cells.bearing_rad[in_view], self.hfov_rad), scores
+            )
+
+        decay = self._motion_gated_decay(x_m, y_m, observing)
+        previous_scale = self._scale
+        self._scale *= decay  # step (a) for every cell at once
         c_obs = angular_confidence(cells.bearing_rad[in_view], self.sigma_rad)
         previous_confidence = self._confidence[rows, cols] * previous_scale
         update = (previous_confidence * decay + c_obs) > 0.0
@@ -166,6 +207,20 @@ class ValueMap:
             self._value *= self._scale
             self._confidence *= self._scale
             self._scale = 1.0
+        return int(rows.size)
+
+    def _update_vlfm(self, rows: np.ndarray, cols: np.ndarray, c_new: np.ndarray, scores: np.ndarray) -> int:
+        """VLFM's fusion of one sample into the cells in view (no decay, so the stored scale stays 1)."""
+        assert self._value is not None and self._confidence is not None
+        value, confidence = vlfm_fuse(
+            self._value[:, rows, cols].astype(np.float64),
+            self._confidence[rows, cols].astype(np.float64),
+            c_new,
+            scores,
+            self.config.vlfm_use_max_confidence,
+        )
+        self._value[:, rows, cols] = value
+        self._confidence[rows, cols] = confidence
         return int(rows.size)
 
     def values(self, channel: int = 0) -> np.ndarray:
@@ -194,6 +249,23 @@ class ValueMap:
         observed = valid & (self._confidence[rows, cols] > 0.0)
         values = np.where(observed[None], self._value[:, rows, cols], 0.0).max(axis=(0, 2)) * self._scale
         return values.astype(np.float64), observed.any(axis=1)
+
+    def median_score(self, xy_m: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """VLFM's frontier value for N points: the median of the cells with a value above 0 within the
+        radius (``pixel_value_within_radius``, its default reduction), maximum over channels; a point
+        with no such cell is unobserved and scores 0 (VLFM: -1, below every observed value, too)."""
+        n = xy_m.shape[0]
+        if self.geometry is None or self._value is None or n == 0:
+            return np.zeros(n), np.zeros(n, dtype=bool)
+        rows, cols, valid, _ = disk_cells(self.geometry, xy_m, radius_m)
+        values = self._value[:, rows, cols] * self._scale
+        seen = valid[None] & (values > 0.0)
+        count = seen.sum(axis=2)
+        ordered = np.sort(np.where(seen, values, np.inf), axis=2)  # the unseen sort last
+        low = np.take_along_axis(ordered, np.maximum(count - 1, 0)[..., None] // 2, axis=2)[..., 0]
+        high = np.take_along_axis(ordered, (count // 2)[..., None], axis=2)[..., 0]
+        pooled = np.where(count > 0, 0.5 * (low + high), 0.0).max(axis=0)
+        return pooled.astype(np.float64), np.asarray(seen.any(axis=(0, 2)))
 
     def mean_value(self, xy_m: np.ndarray, radius_m: float, channel: int = 0) -> np.ndarray:
         """Thesis eqs. 35 and 36: s_map = mean value over the observed cells within r_v (0 if none)."""

@@ -38,6 +38,7 @@ from .fusion import (
     proximity_weight,
     source_weights,
 )
+from .geodesic import PathDistance
 from .grid import Box, mask_box, pad_box, segment_clear, union_boxes, validate_occupancy
 from .nodes import SearchNode, positions_xy
 from .observations import DetectionObservation
@@ -83,6 +84,8 @@ class SearchWorld:
         self._suppressed_tracks: set[int] = set()
         self._casters: dict[tuple[float, float], VisibilityCaster] = {}
         self._frontier_dirty: Box | None = None
+        self._occupancy_version = 0
+        self._path_distance = PathDistance()
 
     # ----------------------------------------------------------------------------------------- inputs
 
@@ -123,6 +126,7 @@ class SearchWorld:
             rmap.set_geometry(geometry)
         self.geometry = geometry
         self.occupancy = occupancy
+        self._occupancy_version += 1
 
     def set_pose(self, x_m: float, y_m: float, yaw_rad: float, record: bool = True) -> None:
         """The latest base pose; ``record`` adds it to the task's poses for the exploration map."""
@@ -221,7 +225,9 @@ class SearchWorld:
         """Algorithms 2 and 3: each frontier's value-map score (max-pooled) and whether it was observed."""
         frontiers = self.frontier_tracker.frontiers
         f_xy = np.array([(f.x_m, f.y_m) for f in frontiers]).reshape(-1, 2)
-        f_score, f_observed = self.value_map.max_score(f_xy, self.config.frontiers.value_query_radius_m)
+        cfg = self.config.frontiers
+        pool = self.value_map.max_score if cfg.value_pooling == "max" else self.value_map.median_score
+        f_score, f_observed = pool(f_xy, cfg.value_query_radius_m)
         self.frontier_nodes = [
             SearchNode(f.frontier_id, (f.x_m, f.y_m, 0.0), float(s), "frontier", bool(o))
             for f, s, o in zip(frontiers, f_score, f_observed, strict=True)
@@ -245,6 +251,14 @@ class SearchWorld:
         cfg = self.config
         robot_xy = np.array(self.pose[:2])
         keep_f = ~self.relevance["exploration"].suppressed(f_xy, f_score) & ~self._blacklisted(f_xy)
+        kept_frontiers = [n for n, k in zip(self.frontier_nodes, keep_f, strict=True) if k]
+        if cfg.frontiers.ranking != "sage":
+            return [
+                SearchNode(n.node_id, n.position, float(s), "frontier", n.observed)
+                for n, s in zip(
+                    kept_frontiers, self._rank_frontiers(f_xy[keep_f], f_score[keep_f]), strict=True
+                )
+            ]
         fx, fs = f_xy[keep_f], np.maximum(f_score[keep_f], cfg.frontiers.score_floor)
         w_prox = proximity_weight(node_distance(fx, robot_xy), cfg.fusion.alpha_prox, cfg.fusion.r_prox_m)
         c_hat = aggregated_cost(
@@ -259,11 +273,29 @@ class SearchWorld:
         )
         w_cost = cost_weight(c_hat, cfg.fusion.lambda_cost, cfg.fusion.min_cost_weight)
         f_fused = exploration_scores(fs, cfg.fusion.beta, w_prox, w_cost)
-        kept_frontiers = [n for n, k in zip(self.frontier_nodes, keep_f, strict=True) if k]
         return [
             SearchNode(n.node_id, n.position, float(s), "frontier", n.observed)
             for n, s in zip(kept_frontiers, f_fused, strict=True)
         ]
+
+    def _rank_frontiers(self, f_xy: np.ndarray, f_score: np.ndarray) -> np.ndarray:
+        """The baselines' frontier scores, highest first: the pooled value alone (``value``, VLFM's
+        ``_get_best_frontier``), or 1 / (1 + path length) from the robot (``nearest``; unreachable: 0)."""
+        if self.config.frontiers.ranking == "value":
+            return f_score
+        assert self.occupancy is not None and self.geometry is not None and self.pose is not None
+        assert self.obstacles.distance_m is not None
+        cost = self._path_distance.costs(
+            self.occupancy,
+            self._occupancy_version,
+            self.obstacles.distance_m,
+            self.geometry,
+            self.config.clearance_m,
+            (self.pose[0], self.pose[1]),
+            f_xy,
+            self.config.behavior.exploration_approach_radius_m,
+        )
+        return np.where(np.isfinite(cost), 1.0 / (1.0 + cost), 0.0)
 
     def _weigh_memory(self, m_xy: np.ndarray) -> list[SearchNode]:
         """Relevance filtering and blacklist of memory nodes, then eq. 32 (1 - beta); none while it is gone."""

@@ -57,18 +57,23 @@ class YoloeConfig(StrictModel):
 class SimDetectorConfig(StrictModel):
     """The sim detector's sensor model (docs/perception.md explains each term and shows its calibration).
 
-    A visible instance is detected with probability ``detect_prob_max * r * v`` and confidence
-    ``conf_floor + (conf_ceiling - conf_floor) * r * v + noise``, where the relevance ``r`` is a logistic
-    of the prompt-category text cosine and the visibility ``v`` multiplies pixel area, truncation at the
-    image border and distance factors. Spurious masks on a random surface patch appear at
-    ``hallucination_rate_per_frame``.
+    A visible instance has a quality ``r * v``: the relevance ``r`` is a logistic of the prompt-category
+    text cosine, raised for the few instances that persistently look like the prompt (lookalikes), and
+    the visibility ``v`` multiplies pixel area, truncation at the image border and distance factors. It
+    is detected with probability ``detect_prob_max * r * v`` and confidence ``conf_floor + (conf_ceiling
+    - conf_floor) * r * v + offset + noise``, where the offset is drawn once per (instance, prompt) and
+    the noise per frame; a few pairs are persistent misses (relevance capped at ``miss_relevance``).
+    Hallucinations put a prompt label on a visible object for a few frames.
+    Calibrated by ``sage perception calibrate`` against the thesis's per-query detector figures.
     """
 
-    seed: int = Field(default=0, ge=0, description="noise seed; the frame's seq picks the stream")
-    relevance_midpoint: float = Field(
-        default=0.65, ge=-1.0, le=1.0, description="prompt-category cosine at which relevance is one half"
+    seed: int = Field(
+        default=0, ge=0, description="noise seed; frames, instances and hallucination windows pick streams"
     )
-    relevance_width: float = Field(default=0.05, gt=0.0, le=1.0, description="logistic width of relevance")
+    relevance_midpoint: float = Field(
+        default=0.75, ge=-1.0, le=1.0, description="prompt-category cosine at which relevance is one half"
+    )
+    relevance_width: float = Field(default=0.04, gt=0.0, le=1.0, description="logistic width of relevance")
     detect_prob_max: float = Field(default=0.95, ge=0.0, le=1.0, description="detection probability ceiling")
     area_scale_fraction_of_image: float = Field(
         default=0.01, gt=0.0, le=1.0, description="image share at which the area factor reaches 1 - 1/e"
@@ -79,18 +84,57 @@ class SimDetectorConfig(StrictModel):
     distance_half_m: float = Field(default=6.0, gt=0.0, le=100.0, description="distance of half visibility")
     distance_width_m: float = Field(default=0.75, gt=0.0, le=100.0, description="logistic width of distance")
     conf_floor: float = Field(default=0.2, ge=0.0, le=1.0, description="confidence at zero relevance")
-    conf_ceiling: float = Field(default=0.95, ge=0.0, le=1.0, description="confidence at full relevance")
-    conf_noise_std: float = Field(default=0.06, ge=0.0, le=1.0, description="Gaussian confidence noise")
-    hallucination_rate_per_frame: float = Field(
-        default=0.02, ge=0.0, le=1.0, description="probability of a spurious mask in a frame"
+    conf_ceiling: float = Field(default=0.9, ge=0.0, le=1.0, description="confidence at full relevance")
+    quality_offset_std: float = Field(
+        default=0.1,
+        ge=0.0,
+        le=1.0,
+        description="spread of the persistent per-(instance, prompt) confidence offset",
+    )
+    conf_noise_std: float = Field(
+        default=0.03, ge=0.0, le=1.0, description="per-frame Gaussian confidence noise"
+    )
+    miss_rate: float = Field(
+        default=0.06,
+        ge=0.0,
+        le=1.0,
+        description="share of (instance, prompt) pairs the detector persistently fails on",
+    )
+    miss_relevance: float = Field(
+        default=0.15, ge=0.0, le=1.0, description="relevance of such a pair at most (an odd-looking object)"
+    )
+    lookalike_rate: float = Field(
+        default=0.9,
+        ge=0.0,
+        le=1.0,
+        description="share of instances of a very similar category that look like the prompt",
+    )
+    lookalike_cosine_midpoint: float = Field(
+        default=0.5,
+        ge=-1.0,
+        le=1.0,
+        description="prompt-category cosine at which the lookalike share is half",
+    )
+    lookalike_cosine_width: float = Field(
+        default=0.04, gt=0.0, le=1.0, description="logistic width of the lookalike share"
+    )
+    lookalike_relevance: tuple[float, float] = Field(
+        default=(0.75, 0.95),
+        description="range of a lookalike's relevance (drawn once per instance and prompt)",
+    )
+    hallucination_window_frames: int = Field(
+        default=10,
+        ge=1,
+        le=1000,
+        description="frame seqs a hallucination lasts at most (the runner's camera frames)",
+    )
+    hallucination_rate_per_window: float = Field(
+        default=0.015, ge=0.0, le=1.0, description="probability that a window holds a hallucination"
     )
     hallucination_conf_mean: float = Field(default=0.45, ge=0.0, le=1.0, description="their mean confidence")
-    hallucination_conf_std: float = Field(default=0.12, ge=0.0, le=1.0, description="their confidence spread")
-    hallucination_radius_fraction_of_width: tuple[float, float] = Field(
-        default=(0.04, 0.12), description="their radius range, as a fraction of the image width"
-    )
-    hallucination_depth_band_m: float = Field(
-        default=0.3, gt=0.0, le=10.0, description="depth band around the seed pixel that the patch covers"
+    hallucination_conf_std: float = Field(default=0.1, ge=0.0, le=1.0, description="their confidence spread")
+    hallucination_min_px: int = Field(
+        default=50, ge=1, description="an object needs this many pixels in view to carry a hallucination"
     )
 
     @model_validator(mode="after")
@@ -99,12 +143,9 @@ class SimDetectorConfig(StrictModel):
             raise ValueError(
                 f"sim.conf_ceiling {self.conf_ceiling} is below sim.conf_floor {self.conf_floor}"
             )
-        low, high = self.hallucination_radius_fraction_of_width
-        if not 0.0 < low <= high <= 1.0:
-            raise ValueError(
-                "sim.hallucination_radius_fraction_of_width must satisfy 0 < low <= high <= 1, "
-                f"got {low}, {high}"
-            )
+        low, high = self.lookalike_relevance
+        if not 0.0 <= low <= high <= 1.0:
+            raise ValueError(f"sim.lookalike_relevance must satisfy 0 <= low <= high <= 1, got {low}, {high}")
         return self
 
 

@@ -109,6 +109,16 @@ class DetectorCore:
         detections = self._check_detections(
             self.backend.detect(rgb, depth, prompt, truth, int(seq)), rgb.shape[:2]
         )
+        return self.lift(detections, depth, K, T_map_cam)
+
+    def lift(
+        self, detections: Detections2D, depth: np.ndarray, K: np.ndarray, T_map_cam: np.ndarray
+    ) -> DetectionResult:
+        """Thesis eqs. 21 to 25 on a frame's detections: one node per instance that lifts to enough points.
+
+        ``depth`` float32 metres, already checked; :meth:`detect` calls this, and so does the calibration,
+        which detects many prompts in one frame.
+        """
         ids, score_map = instance_maps(detections.masks, detections.scores)
         cfg = self.config
         lifted = lift_semantic_pixels(depth, K, T_map_cam, ids, score_map, cfg.depth_min_m, cfg.depth_max_m)

@@ -44,19 +44,26 @@ config:
   yoloe.text_model_path: {default: null, description: a local MobileCLIP TorchScript text encoder (mobileclip_blt.ts) for prompts missing from text_embeddings_path; needs ultralytics' CLIP package}
   yoloe.imgsz_px: {default: 640, description: 'network input size (longest side; ultralytics'' imgsz)'}
   yoloe.iou_threshold: {default: 0.7, description: NMS IoU threshold}
-  sim.seed: {default: 0, description: noise seed; the frame's seq picks the stream}
-  sim.relevance_midpoint: {default: 0.65, description: prompt-category cosine at which relevance is one half}
-  sim.relevance_width: {default: 0.05, description: logistic width of relevance}
+  sim.seed: {default: 0, description: 'noise seed; frames, instances and hallucination windows pick streams'}
+  sim.relevance_midpoint: {default: 0.75, description: prompt-category cosine at which relevance is one half}
+  sim.relevance_width: {default: 0.04, description: logistic width of relevance}
   sim.detect_prob_max: {default: 0.95, description: detection probability ceiling}
-  sim.area_scale_fraction_of_image: {default: 0.01, description: 'image share at which the area factor reaches 1 - 1/e'}
+  sim.area_scale_fraction_of_image: {default: 0.01, description: image share at which the area factor reaches 1 - 1/e}
   sim.truncation_penalty: {default: 0.4, description: visibility lost when the box touches all four image borders}
   sim.distance_half_m: {default: 6.0, description: distance of half visibility}
   sim.distance_width_m: {default: 0.75, description: logistic width of distance}
   sim.conf_floor: {default: 0.2, description: confidence at zero relevance}
-  sim.conf_ceiling: {default: 0.95, description: confidence at full relevance}
-  sim.conf_noise_std: {default: 0.06, description: Gaussian confidence noise}
-  sim.hallucination_rate_per_frame: {default: 0.02, description: 'probability of a spurious mask in a frame'}
+  sim.conf_ceiling: {default: 0.9, description: confidence at full relevance}
+  sim.quality_offset_std: {default: 0.1, description: 'spread of the persistent per-(instance, prompt) confidence offset'}
+  sim.conf_noise_std: {default: 0.03, description: per-frame Gaussian confidence noise}
+  sim.miss_rate: {default: 0.06, description: 'share of (instance, prompt) pairs the detector persistently fails on'}
+  sim.miss_relevance: {default: 0.15, description: relevance of such a pair at most (an odd-looking object)}
+  sim.lookalike_rate: {default: 0.9, description: share of instances of a very similar category that look like the prompt}
+  sim.lookalike_cosine_midpoint: {default: 0.5, description: prompt-category cosine at which the lookalike share is half}
+  sim.lookalike_cosine_width: {default: 0.04, description: logistic width of the lookalike share}
+  sim.lookalike_relevance: {default: [0.75, 0.95], description: range of a lookalike's relevance (drawn once per instance and prompt)}
+  sim.hallucination_window_frames: {default: 10, description: frame seqs a hallucination lasts at most (the runner's camera frames)}
+  sim.hallucination_rate_per_window: {default: 0.015, description: probability that a window holds a hallucination}
   sim.hallucination_conf_mean: {default: 0.45, description: their mean confidence}
-  sim.hallucination_conf_std: {default: 0.12, description: their confidence spread}
-  sim.hallucination_radius_fraction_of_width: {default: [0.04, 0.12], description: 'their radius range, as a fraction of the image width'}
-  sim.hallucination_depth_band_m: {default: 0.3, description: depth band around the seed pixel that the patch covers}
+  sim.hallucination_conf_std: {default: 0.1, description: their confidence spread}
+  sim.hallucination_min_px: {default: 50, description: an object needs this many pixels in view to carry a hallucination}

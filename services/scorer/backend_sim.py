@@ -3,8 +3,10 @@
 Without vision-language weights, the frame's "image embedding" is mixed from what the camera sees: the
 text embeddings of the visible instances' categories, weighted by how much of a centre-weighted pixel
 budget each covers (BLIP-2, like any captioning-trained model, is dominated by large central content),
-plus the room type as context (a bedroom makes "bed" plausible before any bed is seen), plus Gaussian
-noise. Its cosine with the prompt embedding is then mapped to BLIP-2's narrow ITC range. This is a
+plus the room type the view shows as context (a bedroom makes "bed" plausible before any bed is seen),
+plus Gaussian noise. The room context comes only from what is in view: ``SimTruth.room_type`` is the
+room most of the view's surface lies in, so a camera in a hallway looking into a bedroom gets
+"bedroom", and one facing the hallway wall gets "hallway". Its cosine with the prompt embedding is then mapped to BLIP-2's narrow ITC range. This is a
 model for testing the method, not a claim about BLIP-2 (DESIGN.md section 5.3).
 """
 

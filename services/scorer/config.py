@@ -63,7 +63,9 @@ class SimScorerConfig(StrictModel):
     background_text: str = Field(
         default="walls and floor", min_length=1, description="what pixels of no labelled instance show"
     )
-    room_weight: float = Field(default=0.25, ge=0.0, le=5.0, description="weight of the room-type embedding")
+    room_weight: float = Field(
+        default=0.25, ge=0.0, le=5.0, description="weight of the embedding of the room type in view"
+    )
     noise_std: float = Field(default=0.6, ge=0.0, le=5.0, description="norm scale of the Gaussian noise")
     similarity_offset: float = Field(default=-0.05, ge=-1.0, le=1.0, description="reported value at cosine 0")
     similarity_gain: float = Field(default=0.6, gt=0.0, le=2.0, description="reported value per unit cosine")

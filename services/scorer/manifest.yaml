@@ -33,7 +33,7 @@ config:
   sim.centre_sigma_fraction_of_half_diagonal: {default: 0.5, description: 'width of the centre weighting, as a fraction of the half image diagonal'}
   sim.share_exponent: {default: 0.5, description: pixel shares enter the mix raised to this power}
   sim.background_text: {default: walls and floor, description: what pixels of no labelled instance show}
-  sim.room_weight: {default: 0.25, description: weight of the room-type embedding}
+  sim.room_weight: {default: 0.25, description: weight of the embedding of the room type in view}
   sim.noise_std: {default: 0.6, description: norm scale of the Gaussian noise}
   sim.similarity_offset: {default: -0.05, description: reported value at cosine 0}
   sim.similarity_gain: {default: 0.6, description: reported value per unit cosine}

@@ -7,13 +7,15 @@ Nav2's navigate_to_pose behaviour (tolerances, inflation, timeouts).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from sage.common.config import StrictModel
 
 Pose2D = tuple[float, float, float]
+RendererName = Literal["raycast", "raster"]
+"""The camera backends (docs/simulator.md, "Camera backends")."""
 
 
 class _Section(BaseModel):
@@ -178,5 +180,11 @@ class SimConfig(StrictModel):
         default=1,
         ge=0,
         le=256,
-        description="Open3D ray-casting threads; 0: all cores (fastest alone, wasteful beside other services)",
+        description="threads of Open3D's ray casting and of the raster renderer; 0: all cores (fastest "
+        "alone, wasteful beside other services)",
+    )
+    renderer: RendererName = Field(
+        default="raycast",
+        description="camera backend: raycast (Open3D, the reference) or raster (OpenGL on the CPU through "
+        "Mesa's llvmpipe; the same images within the parity bounds of docs/simulator.md, several times faster)",
     )

@@ -1,8 +1,9 @@
 """The simulator core: one scene, one robot, stepped on sim time (DESIGN.md section 5).
 
 :class:`SimCore` is what both the Zenoh adapter and the synchronous runner drive. It owns the ray
-caster (built once per scene), the camera, the lidar and its log-odds mapper, the navigation actions
-and the ground truth. It reads no clock: time advances only through :meth:`SimCore.step`.
+caster (built once per scene), the camera (ray cast or rasterised: ``config.renderer``), the lidar and
+its log-odds mapper, the navigation actions and the ground truth. It reads no clock: time advances only
+through :meth:`SimCore.step`.
 
 Per step the running action (goto or spin) produces velocity commands that move the base in
 sub-steps of at most ``base.control_period_s``; every sub-step is checked against the true geometry.
@@ -33,7 +34,7 @@ from sage.services.sim.mapping import LogOddsMapper
 from sage.services.sim.navgrid import components
 from sage.services.sim.navigation import ActionStatus, Navigator
 from sage.services.sim.raycast import SceneRaycaster
-from sage.services.sim.render import RgbdRenderer, camera_pose
+from sage.services.sim.render import CameraRenderer, RgbdRenderer, camera_pose
 
 log = logging.getLogger(__name__)
 
@@ -101,6 +102,15 @@ def _timeout(value: object, default_s: float) -> float:
     return timeout
 
 
+def camera_renderer(raycaster: SceneRaycaster, config: SimConfig) -> CameraRenderer:
+    """The camera backend ``config.renderer`` names (the rasteriser's OpenGL is loaded only if chosen)."""
+    if config.renderer == "raster":
+        from sage.services.sim.raster import RasterRenderer
+
+        return RasterRenderer(raycaster, config.camera, threads=config.raycast_threads)
+    return RgbdRenderer(raycaster, config.camera)
+
+
 class SimCore:
     """The built-in simulator, deterministic for a scene, a config and a seed."""
 
@@ -113,7 +123,7 @@ class SimCore:
         self.config = config
         self.seed = int(seed)
         self.raycaster = SceneRaycaster(scene, meshes, threads=config.raycast_threads)
-        self.renderer = RgbdRenderer(self.raycaster, config.camera)
+        self.renderer = camera_renderer(self.raycaster, config)
         self.lidar = Lidar2D(self.raycaster, config.lidar)
         self.ground_truth = GroundTruth(scene, config.ground_truth, config.base, meshes)
         lo, hi = scene.bounds_xy()
@@ -240,13 +250,17 @@ class SimCore:
     def K(self) -> np.ndarray:
         return self.renderer.K.copy()
 
-    def render_rgbd(self) -> RGBDObservation:
-        """Render the camera's view now."""
-        T = self.camera_pose()
+    def render_rgbd(self, base_pose: Pose2D | None = None) -> RGBDObservation:
+        """Render the camera's view now, from the base or from ``base_pose`` (views along a path that
+        the base does not drive, as the perception calibration takes them).
+
+        ``room_type`` is the room type the view mostly shows (its surface points' rooms), not the
+        room the camera stands in: a scorer looking from a hallway into a bedroom sees a bedroom.
+        """
+        T = self.camera_pose(base_pose)
         images = self.renderer.render(T, self._depth_rng)
         counts = np.bincount(images.instance_ids.ravel())
         visible = {int(i): self._categories[int(i)] for i in np.flatnonzero(counts) if i != 0}
-        room = self.ground_truth.room_at(float(T[0, 3]), float(T[1, 3]))
         return RGBDObservation(
             rgb=images.rgb,
             depth=images.depth,
@@ -254,7 +268,7 @@ class SimCore:
             K=self.renderer.K.copy(),
             T_map_cam=T,
             stamp_s=self._time_s,
-            room_type="" if room is None or room.room_type == "unknown" else room.room_type,
+            room_type=self.ground_truth.room_type_in_view(images.depth, self.renderer.K, T),
             categories=visible,
         )
 

@@ -19,11 +19,16 @@ import numpy as np
 from matplotlib.path import Path as PolygonPath
 from scipy import ndimage
 
+from sage.common.geometry.camera import backproject
+from sage.common.geometry.frames import camera_to_map
 from sage.common.geometry.grid import GridGeometry
 from sage.common.scene import MeshData, Room, Scene
 from sage.services.sim.config import BaseConfig, GroundTruthConfig
 from sage.services.sim.geometry import Solid, footprint_window, paint_footprint, rasterize, scene_solids
 from sage.services.sim.navgrid import clearance_m, grid_graph, navigable_mask, near_mask
+
+_STEP_BACK_M = 0.05
+"""How far a view's surface points move back toward the camera before their room is looked up."""
 
 
 @dataclass(frozen=True)
@@ -115,6 +120,32 @@ class GroundTruth:
             return None
         rid = int(self.room_ids[iy, ix])
         return self._rooms.get(rid)
+
+    def room_type_in_view(
+        self, depth: np.ndarray, K: np.ndarray, T_map_cam: np.ndarray, stride_px: int = 4
+    ) -> str:
+        """The room type most of a view shows: the commonest room of its surface points, or "".
+
+        Each sampled pixel with a return is lifted to the map and moved 5 cm back along its ray, so a
+        wall counts for the room it is seen from; looking from a hallway into a bedroom gives
+        "bedroom". A view with no return, or only of "unknown" rooms, gives "".
+        """
+        rows, cols = np.mgrid[0 : depth.shape[0] : stride_px, 0 : depth.shape[1] : stride_px]
+        z = depth[rows, cols]
+        hit = np.isfinite(z) & (z > 0.0)
+        if not hit.any():
+            return ""
+        points = camera_to_map(backproject(cols[hit], rows[hit], z[hit], K), T_map_cam)
+        rays = points - T_map_cam[:3, 3]
+        points -= _STEP_BACK_M * rays / np.maximum(np.linalg.norm(rays, axis=1, keepdims=True), 1e-9)
+        iy, ix = self.grid.to_cells(points[:, :2])
+        inside = (iy >= 0) & (iy < self.grid.rows) & (ix >= 0) & (ix < self.grid.cols)
+        counts: dict[str, int] = {}
+        for rid, n in zip(*np.unique(self.room_ids[iy[inside], ix[inside]], return_counts=True), strict=True):
+            room = self._rooms.get(int(rid))
+            if room is not None and room.room_type != "unknown":
+                counts[room.room_type] = counts.get(room.room_type, 0) + int(n)
+        return max(sorted(counts), key=lambda t: counts[t]) if counts else ""
 
     def instances_of(self, category: str) -> list[InstanceInfo]:
         return [i for i in self.instances.values() if i.category == category]

@@ -99,6 +99,7 @@ config:
   sim.ground_truth.walkable_categories: {default: [rug], description: 'floor coverings: the base drives over objects of these categories (they are still rendered, seen and searchable, never obstacles)'}
   sim.start_pose: {default: null, description: '(x_m, y_m, yaw_rad) at reset; null: seeded random'}
   sim.raycast_threads: {default: 1, description: 'Open3D ray-casting threads; 0: all cores (fastest alone, wasteful beside other services)'}
+  sim.renderer: {default: raycast, description: 'camera backend: raycast (Open3D, the reference) or raster (OpenGL on the CPU through Mesa''s llvmpipe; the same images within the parity bounds of docs/simulator.md, several times faster)'}
   scene_dir: {default: null, description: 'scene directory; None: `sage run sim` generates the home of scene_seed'}
   scene_seed: {default: 0, description: 'seed of the home `sage run sim` generates when scene_dir is None'}
   seed: {default: 0, description: 'seed of the start pose and the sensor noise'}

@@ -66,12 +66,13 @@ class SceneRaycaster:
         self.triangle_instance = np.concatenate(instance)
         self.triangle_albedo = np.concatenate(albedo)
         self.threads = threads
-        # kept on the instance: Open3D may read the buffers after add_triangles returns
-        self._vertices = np.concatenate(vertices).astype(np.float32)
-        self._triangles = np.concatenate(triangles).astype(np.uint32)
+        # kept on the instance: Open3D may read the buffers after add_triangles returns (and the
+        # rasteriser draws the same mesh)
+        self.vertices = np.concatenate(vertices).astype(np.float32)
+        self.triangles = np.concatenate(triangles).astype(np.uint32)
         self._scene = o3d.t.geometry.RaycastingScene(nthreads=threads)
         self._scene.add_triangles(
-            o3d.core.Tensor.from_numpy(self._vertices), o3d.core.Tensor.from_numpy(self._triangles)
+            o3d.core.Tensor.from_numpy(self.vertices), o3d.core.Tensor.from_numpy(self.triangles)
         )
 
     @property

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -45,6 +46,27 @@ class RenderedImages:
     instance_ids: np.ndarray
 
 
+class CameraRenderer(Protocol):
+    """What the simulator needs of a camera backend (the ray caster here, the rasteriser in ``raster``)."""
+
+    K: np.ndarray
+    config: CameraConfig
+
+    def render(self, T_map_cam: np.ndarray, noise: np.random.Generator | None = None) -> RenderedImages: ...
+
+
+def finish_depth(depth: np.ndarray, config: CameraConfig, noise: np.random.Generator | None) -> np.ndarray:
+    """Depth noise (if configured, drawn from ``noise``) and the range limit, for every backend alike.
+
+    A pixel without a surface (inf here, 0 from the rasteriser), one beyond range, or one that noise
+    turned into NaN reads 0, "no return"; each backend draws the same noise for the same frame.
+    """
+    if noise is not None and config.depth_noise_std_at_1m_m > 0.0:
+        scale = np.float32(config.depth_noise_std_at_1m_m) * depth * depth
+        depth = np.maximum(depth + noise.standard_normal(depth.shape, dtype=np.float32) * scale, 0.0)
+    return np.where(depth <= config.max_depth_m, depth, np.float32(0.0))
+
+
 class RgbdRenderer:
     """Renders RGB, depth and instance ids from camera poses; rays are precomputed once."""
 
@@ -72,12 +94,7 @@ class RgbdRenderer:
         shade = (AMBIENT + DIFFUSE * cos * self._inv_norm) * np.float32(255.0)
         rgb = (np.take(self._albedo, hits.triangle, axis=0) * shade[:, None]).astype(np.uint8)
         ids = np.take(self.raycaster.triangle_instance, hits.triangle)
-        depth = hits.t_hit
-        if noise is not None and self.config.depth_noise_std_at_1m_m > 0.0:
-            scale = np.float32(self.config.depth_noise_std_at_1m_m) * depth * depth
-            depth = np.maximum(depth + noise.standard_normal(depth.shape, dtype=np.float32) * scale, 0.0)
-        # no hit (inf), beyond range, or noise into NaN all read as "no return"
-        depth = np.where(depth <= self.config.max_depth_m, depth, np.float32(0.0))
+        depth = finish_depth(hits.t_hit, self.config, noise)
         return RenderedImages(
             rgb=rgb.reshape(h, w, 3), depth=depth.reshape(h, w), instance_ids=ids.reshape(h, w)
         )

@@ -114,6 +114,15 @@ SAMPLES: list[s.Message] = [
     ),
     s.ErrorReply(code=200, name="BAD_REQUEST", message="nope"),
     s.SimTruthMsg(instance_ids=np.zeros((2, 2), np.int32)),
+    s.SearchMap(
+        header=s.Header(stamp_s=2.0),
+        task_id="t1",
+        prompt="bed",
+        resolution_m=0.05,
+        origin_xy=(-1.0, -2.0),
+        value=np.full((3, 4), 0.25, np.float32),
+        confidence=np.ones((3, 4), np.float32),
+    ),
 ]
 
 
@@ -304,3 +313,26 @@ def test_wrong_array_shapes_and_dtypes_are_rejected(dtype: str, shape: list[int]
     with pytest.raises(CodecError) as info:
         codec.decode(payload, s.RGBDFrame)
     assert "depth" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("value", "confidence", "message"),
+    [
+        (np.full((2, 2), 1.5, np.float32), np.ones((2, 2), np.float32), "value must lie in"),
+        (np.zeros((2, 2), np.float32), np.ones((2, 3), np.float32), "confidence is"),
+        (np.zeros((2, 2), np.float32), np.full((2, 2), -0.1, np.float32), "confidence must lie in"),
+    ],
+)
+def test_a_search_map_out_of_range_or_of_two_shapes_is_refused(
+    value: np.ndarray, confidence: np.ndarray, message: str
+) -> None:
+    with pytest.raises(ValueError, match=message):
+        s.SearchMap(
+            header=s.Header(stamp_s=0.0),
+            task_id="t",
+            prompt="bed",
+            resolution_m=0.05,
+            origin_xy=(0.0, 0.0),
+            value=value,
+            confidence=confidence,
+        )

@@ -20,7 +20,8 @@ from typing import Any
 
 import pytest
 
-from sage.common.config import load_config
+from sage.access_control import IDENTITIES
+from sage.common.config import env_prefix, load_config
 from sage.registry import service_class
 
 REPO = Path(__file__).resolve().parents[2]
@@ -137,8 +138,13 @@ def secret_folders(svc: dict[str, Any]) -> list[str]:
     return [m.get("volume", {}).get("subpath", "(the whole volume)") for m in mounts]
 
 
+ROBOT_PROFILES = [(["docker-compose.yml"], "ros2"), (["docker-compose.yml"], "ros2-double")]
+
+
 @pytest.mark.parametrize(
-    ("files", "profile"), COMBINATIONS[:4], ids=lambda v: v if isinstance(v, str) else "+".join(v)
+    ("files", "profile"),
+    COMBINATIONS[:4] + ROBOT_PROFILES,
+    ids=lambda v: v if isinstance(v, str) else "+".join(v),
 )
 def test_every_service_logs_in_as_itself_with_its_own_secret_only(
     compose_bin: str, files: list[str], profile: str
@@ -146,10 +152,11 @@ def test_every_service_logs_in_as_itself_with_its_own_secret_only(
     services = model(compose_bin, files, profile)["services"]
     for compose_name, svc in sage_services({"services": services}).items():
         name = sage_name(svc)
-        env, prefix = svc["environment"], f"SAGE_{name.upper()}__ZENOH__"
+        env, prefix = svc["environment"], env_prefix(name) + "ZENOH__"
         assert env[prefix + "USER"] == name, compose_name
         assert env[prefix + "PASSWORD_FILE"] == f"{SECRETS_MOUNT}/password", compose_name
         assert secret_folders(svc) == [name], f"{compose_name} must mount its own folder of the secrets only"
+    assert {sage_name(s) for s in sage_services({"services": services}).values()} <= set(IDENTITIES)
     router = services["zenoh"]
     assert secret_folders(router) == ["router"]
     assert f"{SECRETS_MOUNT}/router.json5" in router["command"]

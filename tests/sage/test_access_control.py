@@ -34,6 +34,18 @@ def test_only_the_owner_may_do_what_it_owns() -> None:
     assert all(owners for owners in owned_actions().values())
 
 
+def test_a_ros2_robot_gets_the_sims_rights_and_only_the_bridge_sends_nav2_goals() -> None:
+    acl = access_control()
+    everyone = set(IDENTITIES)
+    assert _denied_to(acl, "put", "sage/*/sensors/rgbd") == everyone - {"sim", "ros2-bridge"}
+    assert _denied_to(acl, "declare_queryable", "sage/*/nav/goto") == everyone - {"sim", "ros2-bridge"}
+    assert _denied_to(acl, "query", "sage/*/search/start") == everyone - {"operator", "ros2-bridge"}
+    assert _denied_to(acl, "query", "**/_action/**") == everyone - {"ros2-bridge"}
+    assert _denied_to(acl, "liveliness_token", "sage/*/alive/robot-double/**") == everyone - {"robot-double"}
+    robot_owns = [key for key, owners in owned_actions().items() if "robot" in owners]
+    assert robot_owns == [], "the robot's own link owns nothing of SAGE's"
+
+
 def test_zenoh_accepts_the_router_config_and_the_secrets_are_private(tmp_path: Path) -> None:
     credentials = write_credentials(tmp_path / "secrets")
     first = credentials.password_file("memory").read_text()

@@ -16,6 +16,7 @@ from sage.commands.search import exit_code
 from sage.common.config import ConfigError
 from sage.common.errors import ErrorCode, RpcError, SageError
 from sage.common.exit_codes import ExitCode
+from sage.registry import BENCHMARKS
 
 
 def parse(*argv: str) -> dict:
@@ -108,7 +109,7 @@ def every_parser(parser: argparse.ArgumentParser | None = None) -> Iterator[argp
         if isinstance(action, argparse._SubParsersAction):
             for name, sub in action.choices.items():
                 if parser.prog == "sage bench":
-                    importlib.import_module(f"sage.bench.{name}").add_arguments(sub)
+                    importlib.import_module(BENCHMARKS[name][0]).add_arguments(sub)
                 yield from every_parser(sub)
 
 
@@ -159,7 +160,8 @@ def test_run_does_not_list_the_router_and_the_router_has_its_own_command(
     with pytest.raises(SystemExit):
         main(["run", "--help"])
     usage = capsys.readouterr().out
-    assert "{sim,scorer,detector,memory,coordinator}" in usage and "coordinator,router" not in usage
+    choices = usage[usage.index("{sim,") :].split("}")[0]
+    assert choices.startswith("{sim,scorer,detector,memory,coordinator") and "router" not in choices
     assert parse("run", "router")["service"] == "router"  # deprecated, warns when it runs
     assert parse("router", "--listen", "tcp/127.0.0.1:7447")["service"] == "router"
 

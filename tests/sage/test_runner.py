@@ -38,3 +38,32 @@ def test_runner_uses_the_detector_rate_and_measures_the_path_the_base_drove() ->
     assert run.record.settled and run.path_length_m > 0.5
     # the sum of what each action reported equals the simulator's own odometer
     assert math.isclose(run.path_length_m, cores.sim.path_length_m - start_path, rel_tol=1e-9)
+
+
+@pytest.mark.slow
+def test_rendering_only_consumed_frames_changes_nothing_the_stages_see() -> None:
+    """A 5 Hz camera read by stages at 2, 1 and 0.5 Hz: the frame of tick 0.4 s is scored at 0.5 s."""
+    scene = generate_scene(1)
+    config = StackConfig.model_validate(
+        {
+            "sim": {"renderer": "raster", "camera": {"rate_hz": 5.0}},
+            "scorer": {"rate_hz": 2.0},
+            "detector": {"rate_hz": 1.0},
+            "memory": {"integrate_rate_hz": 0.5},
+        }
+    )
+    runs = {
+        policy: SyncRunner(build_cores(config, scene, seed=0), render=policy).run_query(
+            "bed", time_limit_s=6.0
+        )
+        for policy in ("camera", "consumed")
+    }
+    every, consumed = runs["camera"], runs["consumed"]
+    assert every.frames_rendered == every.camera_ticks == consumed.camera_ticks
+    # read: the ticks at 0.0 and 0.4 s of each second (the scorer at 0 and 0.5 s, the others at 0 s)
+    assert consumed.frames_rendered < 0.5 * every.frames_rendered
+    assert consumed.trajectory == every.trajectory and consumed.status == every.status
+    assert (consumed.detector_frames, consumed.keyframes) == (every.detector_frames, every.keyframes)
+    assert consumed.record.path_length_m == every.record.path_length_m
+    with pytest.raises(ValueError, match="render must be one of"):
+        SyncRunner(build_cores(StackConfig(), scene, seed=0), render="sometimes")  # type: ignore[arg-type]

@@ -2,7 +2,7 @@
 # Sized to run in about 30 minutes on 2 cores; the protocol scale is
 #   sage eval run --config e1 --set num_scenes=50 --set starts_per_scene=2 --set time_limit_s=300
 name: e1
-description: "E1: SAGE vs nearest-frontier, VLFM-like, SAGE beta 0 / 1 and the ground-truth oracle"
+description: "E1: SAGE vs nearest-frontier, VLFM, SAGE without memory, SAGE beta 0 / 1 and the ground-truth oracle"
 split: test
 num_scenes: 3
 starts_per_scene: 1
@@ -17,20 +17,39 @@ arms:
     description: "SAGE, DESIGN.md section 6 defaults (beta 0.6, top-k 10, Noisy-OR of all sources)"
   - name: nearest_frontier
     description: >-
-      geometric exploration: the nearest frontier (straight-line distance, through a steep proximity
-      weight; value map, costmap and memory out of the ranking), detector-only confirmation, no
-      relevance filtering of frontiers
+      geometric exploration: the frontier nearest along a path on the inflated map
+      (frontiers.ranking nearest), detector-only fusion with SAGE's two-stage confirmation, no memory,
+      no relevance filtering of frontiers
     memory: "off"
     overrides:
       coordinator.relevance.exploration.suppress: false
       coordinator.fusion.variant: detector
-      coordinator.fusion.beta: 1.0
-      coordinator.frontiers.score_floor: 1.0
-      coordinator.fusion.lambda_cost: 0.0
-      coordinator.fusion.alpha_prox: 100.0
-      coordinator.fusion.r_prox_m: 10.0
-  - name: vlfm_like
-    description: "VLFM-like: value-map guided frontiers, detector-only confirmation, no memory, no relevance filtering"
+      coordinator.frontiers.ranking: nearest
+  - name: vlfm
+    description: >-
+      VLFM as its code does it (docs/evaluation.md lists what still differs): its value map (cos^2
+      confidence over the FOV, confidence-weighted average, no decay, 5 m depth range), the frontier of
+      highest value (median within 0.5 m) with no costmap or proximity terms, single-stage confirmation
+      at its detector threshold 0.8, no memory, no relevance filtering
+    memory: "off"
+    overrides:
+      coordinator.value_map.fusion: vlfm
+      coordinator.value_map.max_range_m: 5.0
+      coordinator.frontiers.ranking: value
+      coordinator.frontiers.value_pooling: median
+      coordinator.frontiers.value_query_radius_m: 0.5
+      coordinator.fusion.variant: detector
+      coordinator.detection.soft_threshold: 0.8
+      coordinator.detection.hard_threshold: 0.8
+      coordinator.detection.sustained_s: 0.0
+      coordinator.detection.verification: false
+      coordinator.relevance.exploration.suppress: false
+      coordinator.relevance.detection.suppress: false
+  - name: sage_no_memory
+    description: >-
+      SAGE's exploration without its memory (the former "VLFM-like" arm): eq. 14 value map, eq. 31
+      ranking with costmap and proximity terms at beta 1, detector-only fusion, two-stage confirmation,
+      no memory, no relevance filtering of frontiers
     memory: "off"
     overrides:
       coordinator.relevance.exploration.suppress: false

@@ -80,6 +80,10 @@ def fresh_walled_sim() -> SimCore:
     return _walled_sim()
 
 
+COMMIT_RULE = {"soft_threshold": 0.6, "hard_threshold": 0.8, "sustained_s": 1.0, "max_gap_s": 1.0}
+"""The coordinator's defaults (DESIGN.md section 6), as a run records them with each query."""
+
+
 def make_record(
     episode: str, query: int, success: bool, spl: float, failure_mode: str | None = None, **extra: Any
 ) -> dict[str, Any]:
@@ -101,6 +105,7 @@ def make_record(
         "sim_time_s": 30.0,
         "target_seen": extra.pop("target_seen", success),
         "tracks": extra.pop("tracks", []),
+        "commit_rule": extra.pop("commit_rule", COMMIT_RULE),
     }
     record.update(extra)
     return record

@@ -55,9 +55,20 @@ def test_e1_baselines_are_policy_configurations() -> None:
     config = load_eval_config("e1")
     arms = {a.name: a for a in config.arms}
     nearest = stack_config(config, arms["nearest_frontier"]).coordinator
-    assert nearest.fusion.variant == "detector" and nearest.frontiers.score_floor == 1.0
-    assert nearest.fusion.lambda_cost == 0.0
-    assert arms["nearest_frontier"].memory == arms["vlfm_like"].memory == "off"
+    assert nearest.fusion.variant == "detector" and nearest.frontiers.ranking == "nearest"
+    vlfm = stack_config(config, arms["vlfm"]).coordinator
+    assert (vlfm.value_map.fusion, vlfm.frontiers.ranking, vlfm.frontiers.value_pooling) == (
+        "vlfm",
+        "value",
+        "median",
+    )
+    assert (
+        not vlfm.detection.verification
+        and vlfm.detection.soft_threshold == vlfm.detection.hard_threshold == 0.8
+    )
+    assert not (vlfm.relevance.exploration.suppress or vlfm.relevance.detection.suppress)
+    assert stack_config(config, arms["sage_no_memory"]).coordinator.value_map.fusion == "sage"
+    assert arms["nearest_frontier"].memory == arms["vlfm"].memory == arms["sage_no_memory"].memory == "off"
     assert stack_config(config, arms["sage_beta0"]).coordinator.fusion.beta == 0.0
     assert arms["oracle"].policy == "oracle"
     assert stack_config(config, arms["sage"]).sim.raycast_threads == 1

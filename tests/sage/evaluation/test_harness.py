@@ -81,7 +81,8 @@ def test_records_hold_what_the_metrics_need(first_run: tuple[Path, EvalConfig]) 
     for r in sage:
         assert r["stages"]["sim.render_rgbd"]["calls"] > 0
         assert r["memory"]["blocks_used"] > 0
-        assert all(set(t) == {"track", "truth", "target", "steps"} for t in r["tracks"])
+        assert all(set(t) == {"track", "truth", "target", "observations"} for t in r["tracks"])
+        assert set(r["commit_rule"]) == {"soft_threshold", "hard_threshold", "sustained_s", "max_gap_s"}
         assert r["trajectory"][0] == [round(r["start_pose"][0], 3), round(r["start_pose"][1], 3)]
     oracle = [r for r in records if r["arm"] == "oracle"]
     assert any(r["success"] for r in oracle)

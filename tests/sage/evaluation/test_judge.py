@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from sage.evaluation.judge import MIN_VISIBLE_PX, judge, spl
+from sage.evaluation.paths import any_angle_path
 from sage.evaluation.success_region import success_region
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore
@@ -38,10 +39,26 @@ def test_success_at_the_bed_scores_shortest_over_executed(corridor_sim: SimCore)
     assert verdict.distance_to_target_m == pytest.approx(0.8, abs=1e-6)
 
 
-def test_executed_path_shorter_than_the_shortest_gives_spl_one(corridor_sim: SimCore) -> None:
+def test_executed_path_shorter_than_the_shortest_gives_spl_one_and_says_so(corridor_sim: SimCore) -> None:
     verdict = judge(corridor_sim, "bed", "bed", "found", "confirmed", START, (5.2, 2.0, 0.0), 3.2, 20.0)
     assert verdict.success
     assert verdict.spl == 1.0
+    assert verdict.path_below_shortest and verdict.to_json()["path_below_shortest"]
+    honest = judge(corridor_sim, "bed", "bed", "found", "confirmed", START, (5.2, 2.0, 0.0), 5.0, 20.0)
+    assert not honest.path_below_shortest
+
+
+def test_a_timeout_facing_the_target_is_no_thesis_success(corridor_sim: SimCore) -> None:
+    """The bed fills the final frame, but the query ran out of time: the thesis requires correct
+    termination (section 4.5, "correct target visibility and episode termination"), so neither
+    definition counts it."""
+    verdict = judge(
+        corridor_sim, "bed", "bed", "timeout", "time limit of 60 s reached", START, (5.2, 2.0, 0.0), 5.0, 60.0
+    )
+    assert not verdict.success and not verdict.success_thesis
+    assert verdict.spl == verdict.spl_thesis == 0.0
+    found = judge(corridor_sim, "bed", "bed", "found", "confirmed", START, (5.2, 2.0, 0.0), 5.0, 60.0)
+    assert found.success_thesis
 
 
 def test_success_from_afar_counts_for_the_thesis_only(corridor_sim: SimCore) -> None:
@@ -105,7 +122,9 @@ def test_success_region_needs_the_target_in_view(walled_sim: SimCore) -> None:
     verdict = judge(
         walled_sim, "bed", "bed", "found", "", (1.0, 3.4, 0.0), (5.0, 2.2, math.pi / 2), 7.0, 30.0
     )
-    assert verdict.shortest_path_m == pytest.approx(through_door)
+    assert verdict.shortest_path_grid_m == pytest.approx(through_door)
+    assert verdict.shortest_path_m == pytest.approx(any_angle_path(gt, region.mask, (1.0, 3.4))[1])
+    assert verdict.shortest_path_m < through_door
     assert verdict.success
 
 

@@ -3,6 +3,7 @@ eqs. 43 to 46, and the latency summary."""
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from typing import Any
@@ -11,9 +12,11 @@ import pytest
 
 from sage.evaluation.metrics import (
     committed_track,
+    confirmation_time,
     confusion,
     detection_scores,
     episode_mean,
+    fp_target_never_seen,
     online_label,
     posthoc_label,
     pr_curve,
@@ -23,6 +26,7 @@ from sage.evaluation.metrics import (
 )
 
 Make = Callable[..., dict[str, Any]]
+COMMIT_RULE = {"soft_threshold": 0.6, "hard_threshold": 0.8, "sustained_s": 1.0, "max_gap_s": 1.0}
 
 
 def _episodes(record: Make) -> list[dict[str, Any]]:
@@ -72,15 +76,21 @@ def test_episode_order_does_not_matter(record: Make) -> None:
     assert summarize_arm("a", records[::-1]) == summarize_arm("a", records)
 
 
-def _track(target: bool, steps: list[list[float]]) -> dict[str, Any]:
-    return {"track": 1, "truth": 1 if target else 7, "target": target, "steps": steps}
+def _track(target: bool, observations: list[list[float]]) -> dict[str, Any]:
+    """A recorded track: (time, s_fused) of every observation."""
+    return {
+        "track": 1,
+        "truth": 1 if target else 7,
+        "target": target,
+        "observations": observations,
+    }
 
 
 def test_posthoc_labels_follow_table_12(record: Make) -> None:
     wrong_first = [_track(False, [[2.0, 0.55], [3.0, 0.65]]), _track(True, [[4.0, 0.7], [5.0, 0.9]])]
     r = record("a/1/0", 0, True, 0.5, tracks=wrong_first, target_seen=True)
-    assert posthoc_label(r, 0.5) == "FP"  # the wrong object reached 0.5 first
-    assert posthoc_label(r, 0.7) == "TP"  # at 0.7 only the target's track counts
+    assert posthoc_label(r, 0.5) == "FP"  # the wrong object was sustained at 0.5 first
+    assert posthoc_label(r, 0.7) == "TP"  # at 0.7 only the target's track is confirmed
     assert posthoc_label(r, 0.95) == "FN"  # nothing reached 0.95, but the target was observed
     unseen = record("a/1/0", 1, False, 0.0, tracks=[], target_seen=False)
     assert posthoc_label(unseen, 0.5) == "TN"
@@ -88,8 +98,62 @@ def test_posthoc_labels_follow_table_12(record: Make) -> None:
         "a/1/0", 2, False, 0.0, tracks=[_track(True, [[1.0, 0.3]])], target_seen=False
     )
     assert posthoc_label(seen_by_track_only, 0.5) == "FN"
-    assert committed_track(wrong_first, 0.5) is wrong_first[0]
-    assert committed_track(wrong_first, 1.0) is None
+    assert committed_track(wrong_first, 0.5, COMMIT_RULE) is wrong_first[0]
+    assert committed_track(wrong_first, 1.0, COMMIT_RULE) is None
+
+
+def test_a_single_frame_lifted_over_tau_is_no_commitment(record: Make) -> None:
+    """A hallucination fused once to 0.9 is never sustained for 1 s, so the robot could not have acted
+    on it; the same score held for a second is a commitment (an FP, the target never seen)."""
+    flash = _track(False, [[3.0, 0.9]])
+    r = record("a/1/0", 0, False, 0.0, tracks=[flash], target_seen=False)
+    assert [posthoc_label(r, tau) for tau in (0.5, 0.6, 0.8)] == ["TN", "TN", "TN"]
+    held = _track(False, [[3.0, 0.9], [3.5, 0.9], [4.0, 0.9]])
+    r = record("a/1/0", 0, False, 0.0, tracks=[held], target_seen=False)
+    assert [posthoc_label(r, tau) for tau in (0.5, 0.6, 0.8)] == ["FP", "FP", "FP"]
+    assert confirmation_time(held["observations"], 0.8, COMMIT_RULE) == (4.0, 0.9)
+
+
+def test_confirmation_replays_both_stages_of_the_tree() -> None:
+    """Soft 0.6 for 1 s (a gap over 1 s restarts the timer), then an observation at tau."""
+    gap = [[0.0, 0.7], [0.5, 0.7], [2.0, 0.7], [2.5, 0.7], [3.0, 0.7]]  # 1.5 s gap: sustained at 3.0
+    assert confirmation_time(gap, 0.6, COMMIT_RULE) == (3.0, 0.7)
+    assert confirmation_time(gap, 0.8, COMMIT_RULE) is None  # never verified at the hard threshold
+    verified = [*gap, [3.4, 0.85]]
+    assert confirmation_time(verified, 0.8, COMMIT_RULE) == (3.4, 0.85)
+    dip = [[0.0, 0.7], [0.5, 0.55], [1.0, 0.7], [1.5, 0.7], [2.0, 0.9]]  # below soft at 0.5: restart
+    assert confirmation_time(dip, 0.8, COMMIT_RULE) == (2.0, 0.9)
+    # tau below the soft threshold lowers the candidate threshold with it
+    assert confirmation_time([[0.0, 0.55], [1.0, 0.55]], 0.5, COMMIT_RULE) == (1.0, 0.55)
+    assert confirmation_time([[0.0, 0.85], [0.5, 0.85]], 0.8, COMMIT_RULE) is None  # 0.5 s is not 1 s
+
+
+def test_records_without_the_commit_rule_are_refused(record: Make) -> None:
+    r = record("a/1/0", 0, True, 0.5, tracks=[_track(True, [[1.0, 0.9]])], target_seen=True)
+    del r["commit_rule"]
+    with pytest.raises(ValueError, match="rerun"):
+        posthoc_label(r, 0.5)
+
+
+def test_both_fpr_definitions(record: Make) -> None:
+    """Two wrong-object commitments, one while the target was in view; one query with nothing.
+    FPR (all) = 2 / (2 + 1); FPR (target never seen) = 1 / (1 + 1)."""
+    wrong = _track(False, [[1.0, 0.9], [2.0, 0.9]])
+    records = [
+        record("a/1/0", 0, False, 0.0, tracks=[wrong], target_seen=True),
+        record("a/1/0", 1, False, 0.0, tracks=[wrong], target_seen=False),
+        record("a/1/0", 2, False, 0.0, tracks=[], target_seen=False),
+    ]
+    label = functools.partial(posthoc_label, tau=0.8)
+    counts = confusion(label(r) for r in records)
+    unseen = fp_target_never_seen(records, label)
+    assert (counts["FP"], counts["TN"], unseen) == (2, 1, 1)
+    scores = detection_scores(counts, unseen)
+    assert scores.fpr == pytest.approx(2 / 3)
+    assert scores.fpr_never_seen == pytest.approx(1 / 2)
+    assert math.isnan(detection_scores(counts).fpr_never_seen)
+    with pytest.raises(ValueError):
+        detection_scores(counts, 3)
 
 
 def test_online_labels(record: Make) -> None:
@@ -113,8 +177,8 @@ def test_eqs_43_to_46_reproduce_a_thesis_row() -> None:
 
 def test_pr_curve_sweeps_101_thresholds(record: Make) -> None:
     records = [
-        record("a/1/0", 0, True, 0.5, tracks=[_track(True, [[1.0, 0.9]])], target_seen=True),
-        record("a/1/0", 1, False, 0.0, tracks=[_track(False, [[1.0, 0.6]])], target_seen=True),
+        record("a/1/0", 0, True, 0.5, tracks=[_track(True, [[1.0, 0.9], [2.0, 0.9]])], target_seen=True),
+        record("a/1/0", 1, False, 0.0, tracks=[_track(False, [[1.0, 0.6], [2.0, 0.6]])], target_seen=True),
     ]
     curve = pr_curve(records)
     assert len(curve) == 101 and curve[0]["tau"] == 0.0 and curve[-1]["tau"] == 1.0

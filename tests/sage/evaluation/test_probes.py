@@ -57,10 +57,9 @@ def test_tracks_take_the_truth_of_their_observations() -> None:
     tracks = {t.truth_id: t for t in probe.tracks()}
     assert set(tracks) == {7, 0}
     bed = tracks[7]
-    assert [t for t, _ in bed.steps] == [1.0, 2.0]
-    assert bed.steps[1][1] == pytest.approx(
-        coordinator.world.detections.tracks[bed.track_id].s_fused, abs=0.5
-    )
+    assert [t for t, _ in bed.observations] == [1.0, 2.0, 3.0]
+    assert bed.observations[2][1] == pytest.approx(coordinator.world.detections.tracks[bed.track_id].s_fused)
+    assert bed.max_score == bed.observations[1][1] > bed.observations[2][1]  # the 0.7 frame
     assert bed.truth_weight[7] == pytest.approx(0.4 + 0.7 + 0.5, abs=1e-6)
     as_json = track_json(bed, {7: "bed"}, ("bed",))
     assert as_json["target"] and as_json["truth"] == 7

@@ -56,12 +56,17 @@ def test_broken_inputs_exit_with_code_2_and_say_why(tmp_path: Path, caplog: pyte
 def test_bench_reports_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert _run(["bench", "--json", "--frames", "2", "--seeds", "1", "--sim-seconds", "1"]) == 0
     results = json.loads(capsys.readouterr().out)
-    assert results["render_320x240"]["fps"] > 0 and results["render_640x480"]["fps"] > 0
+    for renderer in ("raycast", "raster"):  # side by side in one run
+        assert (
+            results["render_320x240"][renderer]["fps"] > 0 and results["render_640x480"][renderer]["fps"] > 0
+        )
+        assert results["loop_10hz"][renderer]["sim_s"] >= 1.0
+    assert results["render_320x240"]["raster_speedup"] > 0 and results["loop_10hz"]["raster_speedup"] > 0
     assert results["generate"]["scenes"] == 1
-    assert results["loop_10hz"]["sim_s"] >= 1.0
     assert set(results["targets_met"]) == {
-        "render_320x240_fps>=50",
-        "render_640x480_fps>=15",
+        "raycast:render_320x240_fps>=300",
+        "raster:render_320x240_fps>=300",
+        "raycast:loop_real_time_factor>=25",
+        "raster:loop_real_time_factor>=25",
         "generate_max_s<2",
-        "loop_real_time_factor>=10",
     }

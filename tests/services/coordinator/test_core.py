@@ -86,6 +86,34 @@ def test_failed_verification_returns_to_exploring(harness):
     assert not world.of_type(CaptureCommand)
 
 
+@pytest.mark.parametrize("verification", [True, False])
+def test_single_stage_confirmation_declares_on_arrival(harness, verification):
+    """0.85 from afar, 0.5 up close: the two-stage tree rejects it at the hard threshold, VLFM's
+    single stage (``detection.verification: false``, soft = hard = 0.8, no sustain time) declares it."""
+    config = CoordinatorConfig.model_validate(
+        {
+            "fusion": {"variant": "detector"},
+            "detection": {
+                "soft_threshold": 0.8,
+                "hard_threshold": 0.8,
+                "sustained_s": 0.0,
+                "verification": verification,
+            },
+        }
+    )
+    core = CoordinatorCore(config)
+    sink = harness.obj((6.0, 3.0), lambda w: 0.85 if math.dist(w.pose[:2], (6.0, 3.0)) > 1.5 else 0.5)
+    world = harness.world(core, harness.room(8.0, 6.0), (1.5, 3.0, 0.0), objects=[sink])
+    core.start_task("t1", "toilet", now_s=0.0, time_limit_s=40.0)
+    if verification:
+        assert world.run_until(lambda w: core.status().n_rejected_detections == 1, max_s=30.0)
+        assert not world.of_type(CaptureCommand)
+    else:
+        assert world.run_until(lambda w: not core.running, max_s=30.0)
+        assert core.status().outcome == "found"
+        assert core.status().n_rejected_detections == 0
+
+
 def test_no_frontiers_and_no_memory_ends_the_task_as_not_found(harness):
     core = CoordinatorCore()
     world = harness.world(core, harness.room(2.5, 2.5), (1.25, 1.25, 0.0))
@@ -257,3 +285,21 @@ def test_task_record_sums_the_path_the_navigation_reports_cancelled_goals_includ
     assert record is not None and record.settled
     assert record.path_length_m == 0.35
     assert record.start_pose == (1.0, 3.0, 0.0) and record.task_id == "t1" and record.prompt == "bed"
+
+
+def test_viewers_get_the_running_searchs_value_map_and_weighed_nodes_only(harness):
+    core = CoordinatorCore()
+    assert core.published_map() is None  # no search: nothing to show
+    sofa = harness.obj((6.0, 3.0), lambda w: 0.5)
+    world = harness.world(core, harness.room(8.0, 6.0), (1.5, 3.0, 0.0), objects=[sofa])
+    core.start_task("t1", "sofa", now_s=0.0)
+    world.run_until(lambda w: bool(core.world.candidates), max_s=30.0)
+    published = core.published_map()
+    assert published is not None and (published.task_id, published.prompt) == ("t1", "sofa")
+    assert published.value.shape == published.confidence.shape == core.world.geometry.shape
+    assert published.confidence.max() > 0.0
+    np.testing.assert_array_equal(published.value, core.world.value_map.values(0))
+    nodes = core.published_nodes()
+    assert nodes[: len(core.world.candidates)] == core.world.candidates
+    core.cancel_task(world.now_s)
+    assert core.published_map() is None

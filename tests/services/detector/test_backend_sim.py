@@ -1,5 +1,7 @@
-"""The sim detector behaves like a sensor: it finds what the prompt means, rarely fires on unrelated
-objects, prefers large, close, untruncated instances, hallucinates now and then, and is reproducible."""
+"""The sim detector behaves like a sensor with persistent errors: it finds what the prompt means,
+gives one instance much the same confidence in every frame (instances differ), confuses specific
+instances of similar categories every time and others never, prefers large, close, untruncated
+instances, hallucinates rarely, briefly and only on objects, and is reproducible."""
 
 from __future__ import annotations
 
@@ -40,28 +42,57 @@ def rates(
     return hits / FRAMES, float(np.mean(confidences)) if confidences else 0.0
 
 
+def over_instances(
+    core: DetectorCore, category: str, prompt: str, instances: int = 60, frames: int = 20
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per instance id (one object each, same view): detection rate and mean confidence when detected."""
+    rate, conf = np.zeros(instances), np.zeros(instances)
+    for k in range(instances):
+        frame = synthetic_frame([centred(category, 100, instance_id=k + 1)])
+        hits = []
+        for seq in range(frames):
+            result = core.detect(frame.rgb, frame.depth, frame.K, frame.T_map_cam, prompt, frame.truth, seq)
+            assert result.detections.truth_ids is not None
+            hits.extend(result.detections.scores[result.detections.truth_ids == k + 1].tolist())
+        rate[k], conf[k] = len(hits) / frames, np.mean(hits) if hits else 0.0
+    return rate, conf
+
+
 def test_couch_finds_sofas(core: DetectorCore) -> None:
-    rate, confidence = rates(core, synthetic_frame([centred("sofa", 100)], "living room"), "couch")
-    assert rate > 0.85
-    assert confidence > 0.8
+    rate, confidence = over_instances(core, "sofa", "couch")
+    assert rate.mean() > 0.85
+    assert confidence[rate > 0].mean() > 0.8
 
 
 def test_an_unrelated_prompt_rarely_fires(core: DetectorCore) -> None:
-    frame = synthetic_frame([centred("sofa", 100)], "living room")
-    for prompt in ("toilet", "refrigerator", "bathtub"):
-        rate, confidence = rates(core, frame, prompt)
-        assert rate < 0.08, prompt
-        assert confidence < 0.5, prompt
+    for prompt in ("refrigerator", "bathtub", "oven"):  # text cosine with sofa 0.27 to 0.33
+        rate, confidence = over_instances(core, "sofa", prompt, frames=10)
+        assert rate.mean() < 0.05, prompt
+        assert confidence.max() < 0.5, prompt
 
 
-def test_a_similar_category_is_confused_sometimes_with_lower_confidence(core: DetectorCore) -> None:
-    frame = synthetic_frame([centred("chair", 100)], "living room")
-    chair_rate, chair_conf = rates(core, frame, "chair")
-    sofa_rate, sofa_conf = rates(core, frame, "sofa")
-    toilet_rate, _ = rates(core, frame, "toilet")
-    assert chair_rate > sofa_rate > toilet_rate
-    assert 0.1 < sofa_rate < 0.6
-    assert sofa_conf < chair_conf
+def test_an_instance_keeps_its_confidence_and_instances_differ(core: DetectorCore) -> None:
+    frame = synthetic_frame([centred("bed", 100)])
+    scores = []
+    for seq in range(FRAMES):
+        result = core.detect(frame.rgb, frame.depth, frame.K, frame.T_map_cam, "bed", frame.truth, seq)
+        scores.extend(result.detections.scores.tolist())
+    params = SimDetectorConfig()
+    assert len(scores) > FRAMES * 0.8
+    assert np.std(scores) == pytest.approx(params.conf_noise_std, rel=0.3)
+    _, means = over_instances(core, "bed", "bed", instances=80, frames=8)
+    unclipped = means[(means > 0.3) & (means < 0.97)]
+    assert np.std(unclipped) > 2 * params.conf_noise_std
+
+
+def test_similar_categories_are_confused_on_specific_instances_every_time(core: DetectorCore) -> None:
+    rate, confidence = over_instances(core, "bathtub", "toilet", instances=120)  # text cosine 0.49
+    lookalikes = rate >= 0.5
+    assert 0.15 < lookalikes.mean() < 0.65
+    assert np.all(rate[~lookalikes] <= 0.1)  # the others are (nearly) never taken for a toilet
+    assert confidence[lookalikes].mean() > 0.55
+    toilet_rate, _ = over_instances(core, "toilet", "toilet", instances=20)
+    assert toilet_rate.mean() > rate.mean()
 
 
 def test_a_larger_target_is_found_more_often_and_more_confidently(core: DetectorCore) -> None:
@@ -84,21 +115,29 @@ def test_truncation_at_the_border_lowers_visibility() -> None:
     assert visibility(0.05, 0, float("nan"), params) == 0.0
 
 
-def test_hallucinations_are_rare_seeded_and_lie_on_one_surface() -> None:
-    frame = synthetic_frame([], "kitchen")
-    config = DetectorConfig(sim=SimDetectorConfig(hallucination_rate_per_frame=0.2))
+def test_hallucinations_sit_on_objects_last_one_window_and_never_on_bare_walls() -> None:
+    params = SimDetectorConfig(hallucination_rate_per_window=0.3)
+    config = DetectorConfig(sim=params)
     core = DetectorCore(config, DETECTOR_BACKENDS.build(config))
-    spurious = 0
-    for seq in range(100):
-        result = core.detect(frame.rgb, frame.depth, frame.K, frame.T_map_cam, "oven", frame.truth, seq)
-        if len(result.detections):
-            spurious += 1
-            assert result.detections.truth_ids is not None
-            assert result.detections.truth_ids.tolist() == [0]
-            mask = result.detections.masks[0]
-            assert mask.sum() >= 50
-            assert np.ptp(frame.depth[mask]) <= config.sim.hallucination_depth_band_m * 2
-    assert 8 <= spurious <= 35
+    empty = synthetic_frame([], "kitchen")
+    cabinet = synthetic_frame([centred("cabinet", 60), SyntheticObject(2, "rug", (200, 240), (0, 320), 1.5)])
+    windows: dict[int, set[int]] = {}
+    for seq in range(400):
+        nothing = core.detect(empty.rgb, empty.depth, empty.K, empty.T_map_cam, "oven", empty.truth, seq)
+        assert len(nothing.detections) == 0
+        result = core.detect(
+            cabinet.rgb, cabinet.depth, cabinet.K, cabinet.T_map_cam, "oven", cabinet.truth, seq
+        )
+        detections = result.detections
+        assert detections.truth_ids is not None
+        spurious = detections.truth_ids == 0
+        carriers = {int(cabinet.truth.instance_ids[mask].max()) for mask in detections.masks[spurious]}
+        for mask in detections.masks[spurious]:
+            assert np.unique(cabinet.truth.instance_ids[mask]).size == 1  # one object's exact pixels
+        windows.setdefault(seq // params.hallucination_window_frames, set()).update(carriers)
+    active = [w for w, c in windows.items() if c]
+    assert 0.15 < len(active) / len(windows) < 0.45
+    assert all(len(windows[w]) == 1 for w in active)  # one object per window, in every frame of it
 
 
 def test_same_seed_and_seq_give_the_same_detections(core: DetectorCore) -> None:
@@ -111,15 +150,17 @@ def test_same_seed_and_seq_give_the_same_detections(core: DetectorCore) -> None:
         np.testing.assert_array_equal(a.detections.scores, b.detections.scores)
         np.testing.assert_array_equal(a.detections.masks, b.detections.masks)
         assert [n.instance_id for n in a.nodes] == [n.instance_id for n in b.nodes]
+    dimmer = DetectorConfig(sim=SimDetectorConfig(conf_ceiling=0.6))  # no confidence clipped at 1
+    varied = DetectorCore(dimmer, DETECTOR_BACKENDS.build(dimmer))
     scores = {
         tuple(
-            core.detect(
+            varied.detect(
                 frame.rgb, frame.depth, frame.K, frame.T_map_cam, "sofa", frame.truth, s
             ).detections.scores
         )
         for s in range(10)
     }
-    assert len(scores) > 1
+    assert len(scores) > 1  # the frame's seq picks the per-frame noise
 
 
 def test_detections_are_sorted_masks_are_instances_and_nodes_follow(core: DetectorCore) -> None:
@@ -149,3 +190,15 @@ def test_the_backend_uses_the_configured_threshold_and_cap() -> None:
     backend = SimDetectorBackend(SimDetectorConfig(), conf_threshold=0.0, max_detections=3, depth_max_m=10.0)
     detections = backend.detect(frame.rgb, frame.depth, "chair", frame.truth, 0)
     assert len(detections) == 3
+
+
+def test_the_persistent_draws_follow_the_instance_and_prompt_across_episodes() -> None:
+    params = SimDetectorConfig()
+    one = SimDetectorBackend(params, conf_threshold=0.25, max_detections=50, depth_max_m=10.0)
+    other = SimDetectorBackend(params, conf_threshold=0.25, max_detections=50, depth_max_m=10.0)
+    assert one.pair_draws(7, "sink", "toilet") == other.pair_draws(7, "sink", "toilet")
+    draws = {one.pair_draws(i, "sink", "toilet").offset for i in range(1, 50)}
+    assert len(draws) == 49  # instances differ
+    assert one.pair_draws(7, "sink", "toilet") != one.pair_draws(7, "sink", "bathtub")
+    reseeded = SimDetectorBackend(params.model_copy(update={"seed": 1}), 0.25, 50, 10.0)
+    assert reseeded.pair_draws(7, "sink", "toilet") != one.pair_draws(7, "sink", "toilet")

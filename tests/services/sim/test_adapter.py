@@ -31,14 +31,16 @@ from sage.common.schemas import (
 from sage.common.transport import Transport
 from sage.scenes.generator import generate_scene
 from sage.services.sim.adapter import SimService, SimServiceConfig
+from sage.services.sim.config import SimConfig
 
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture
 def stack(
-    tmp_path: Path, endpoint: str, service_runner: Callable[..., Any]
+    tmp_path: Path, endpoint: str, service_runner: Callable[..., Any], request: pytest.FixtureRequest
 ) -> Iterator[tuple[SimService, Transport]]:
+    """The sim service on a generated home; an indirect parameter names the camera backend."""
     save_scene(generate_scene(3), tmp_path / "scene")
     config = SimServiceConfig(
         instance="sim-test",
@@ -46,12 +48,14 @@ def stack(
         scene_dir=str(tmp_path / "scene"),
         time_scale=4.0,
         zenoh=ZenohConfig(listen=[endpoint]),
+        sim=SimConfig(renderer=getattr(request, "param", "raycast")),
     )
     service = SimService(config)
     with service_runner(service, endpoint) as transport:
         yield service, transport
 
 
+@pytest.mark.parametrize("stack", ["raycast", "raster"], indirect=True)
 def test_publishes_frames_map_and_pose(stack: tuple[SimService, Transport]) -> None:
     _, transport = stack
     frames = transport.latest("sensors/rgbd", RGBDFrame)

@@ -167,6 +167,14 @@ def test_rgbd_observation_is_consistent(two_rooms, make_box) -> None:
     assert sim.visible_pixels([3], base_pose=(1.0, 1.0, math.pi)) == {3: 0}
 
 
+def test_the_room_type_is_the_room_the_view_shows_not_the_cameras(two_rooms) -> None:
+    sim = SimCore(two_rooms(), SimConfig(start_pose=(3.5, 2.0, 0.0)), seed=0)
+    assert sim.ground_truth.room_at(3.5, 2.0).room_type == "bedroom"  # type: ignore[union-attr]
+    assert sim.render_rgbd().room_type == "office"  # through the door
+    assert sim.render_rgbd((3.5, 2.0, math.pi)).room_type == "bedroom"
+    assert sim.render_rgbd((5.0, 2.0, 0.0)).room_type == "office"
+
+
 def test_the_map_starts_from_one_scan_and_grows_at_its_rate(room_scene) -> None:
     sim = SimCore(room_scene(), SimConfig(start_pose=(3.0, 2.0, 0.0)), seed=0)
     occ = sim.occupancy()

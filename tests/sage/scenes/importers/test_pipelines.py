@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from render_parity import parity
 
 from sage.common.scene import load_meshes, load_scene
 from sage.scenes.importers.cli import add_commands
@@ -19,6 +20,7 @@ from sage.scenes.importers.labels import CategoryLabeler
 from sage.scenes.importers.pipelines import ImportResult, import_map, import_sdf
 from sage.scenes.importers.problems import SceneImportError
 from sage.services.sim.config import CameraConfig
+from sage.services.sim.raster import RasterRenderer
 from sage.services.sim.raycast import SceneRaycaster
 from sage.services.sim.render import RgbdRenderer, camera_pose
 
@@ -109,6 +111,24 @@ def render_at(scene_dir: Path, pose: tuple[float, float, float]) -> tuple[np.nda
 
 def object_id(result: ImportResult, category: str) -> int:
     return next(o.id for o in result.report.objects if o.category == category)
+
+
+def test_the_raster_renderer_draws_an_imported_world_as_the_ray_caster_does(
+    tmp_path: Path, house: Callable[[str], tuple[Path, list[Path]]], labeler: CategoryLabeler
+) -> None:
+    """Mesh parts (.obj, .stl) and primitives from an SDF world: parity of docs/simulator.md."""
+    world, paths = house("")
+    out = tmp_path / "scene"
+    result = import_sdf(world, paths, ImportConfig(), labeler)
+    write_scene(result.assembled, result.report, out)
+    scene = load_scene(out)
+    caster, config = SceneRaycaster(scene, load_meshes(scene, out)), CameraConfig()
+    reference, raster = RgbdRenderer(caster, config), RasterRenderer(caster, config)
+    for x, y in [(1.5, 3.0), (3.0, 2.5), (4.5, 1.2)]:
+        for yaw in (0.0, math.pi / 2, math.pi, -math.pi / 2, 2.5):
+            T = camera_pose((x, y, yaw), config)
+            check = parity(reference.render(T), raster.render(T))
+            assert check.holds(), (x, y, yaw, check)
 
 
 def test_an_imported_world_renders_its_objects_where_they_stand(
