@@ -12,9 +12,8 @@ from typing import Annotated, Literal
 
 from pydantic import Field, StringConstraints, model_validator
 
-from sage.common.config import ServiceSettings, StrictModel
-from sage.services.sim.clock import PacingConfig
-from sage.services.sim.config import SimConfig
+from sage.common.config import StrictModel
+from sage.services.sim.paced import SimRunSettings
 
 RosName = Annotated[str, StringConstraints(pattern=r"^/?[A-Za-z_][A-Za-z0-9_/]*$", max_length=200)]
 FrameId = Annotated[str, StringConstraints(pattern=r"^[A-Za-z_][A-Za-z0-9_/]*$", max_length=100)]
@@ -88,22 +87,9 @@ class DoubleFrames(StrictModel):
     camera: FrameId = "camera_color_optical_frame"
 
 
-class RobotDoubleConfig(ServiceSettings):
-    """The robot double: the simulator's settings, and its ROS 2 face."""
+class RobotDoubleConfig(SimRunSettings):
+    """The robot double: the simulator's settings (those of ``sage run sim``), and its ROS 2 face."""
 
-    sim: SimConfig = Field(default_factory=SimConfig)
-    scene_dir: str | None = Field(
-        default=None, description="scene directory; None: the generated home of scene_seed"
-    )
-    scene_seed: int = Field(default=0, ge=0, description="seed of the home generated when scene_dir is None")
-    seed: int = Field(default=0, ge=0, description="seed of the start pose and the sensor noise")
-    time_scale: float = Field(
-        default=1.0, gt=0.0, le=50.0, description="sim seconds per wall second, at most (see pacing)"
-    )
-    pacing: PacingConfig = Field(default_factory=PacingConfig)
-    step_rate_hz: float = Field(
-        default=20.0, gt=0.0, le=1000.0, description="motion integration ticks per wall second"
-    )
     pose_rate_hz: float = Field(
         default=20.0, gt=0.0, le=1000.0, description="/tf and /odom publications per sim second"
     )
@@ -136,15 +122,4 @@ class RobotDoubleConfig(ServiceSettings):
         timestamps, so the double's session always has them."""
         if not self.zenoh.timestamping:
             self.zenoh.timestamping = True
-        return self
-
-    @model_validator(mode="after")
-    def _lead_covers_frames(self) -> RobotDoubleConfig:
-        """As in the sim service: a consumer can only catch up to the newest frame."""
-        period = 1.0 / self.sim.camera.rate_hz
-        if self.pacing.follow and self.pacing.max_lead_s < 2.0 * period:
-            raise ValueError(
-                f"pacing.max_lead_s is {self.pacing.max_lead_s} s but frames come every {period:.3g} s of sim "
-                "time: it must be at least two frame periods (or set pacing.follow to [])"
-            )
         return self

@@ -16,33 +16,24 @@ Isaac Sim does; a real robot sends neither (``publish_truth: false`` here).
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
-import threading
-import time
 from typing import ClassVar
 
 from sage.common.config import ServiceSettings
-from sage.common.errors import ErrorCode, SageError
 from sage.common.ros2.keys import convention
 from sage.common.ros2.node import Ros2Node
 from sage.common.scene import MeshData, Scene
-from sage.common.schemas import Header, Message
-from sage.common.service import Service
-from sage.common.stamps import check_not_ahead
 from sage.ros2 import messages
 from sage.ros2.config import TOPIC_TYPES, TRUTH_TOPICS, RobotDoubleConfig
 from sage.ros2.nav2_actions import Nav2Actions
 from sage.scenes.generator import generate_scene
-from sage.services.sim.clock import ClockPacer, SimTimer
-from sage.services.sim.core import SimCore
-from sage.stack import load_scene_dir
+from sage.services.sim.paced import PacedSimulation
 
 log = logging.getLogger(__name__)
 
 
-class RobotDouble(Service[RobotDoubleConfig]):
+class RobotDouble(PacedSimulation[RobotDoubleConfig]):
     """The simulator behind a ROS 2 face: topics out, Nav2 actions in."""
 
     name: ClassVar[str] = "robot-double"
@@ -51,15 +42,18 @@ class RobotDouble(Service[RobotDoubleConfig]):
     def load_scene(self) -> tuple[Scene, dict[str, MeshData] | None]:
         """The scene in ``scene_dir`` with its meshes, else the generated home of ``scene_seed``."""
         if self.config.scene_dir:
-            scene, meshes = load_scene_dir(self.config.scene_dir)
-            return scene, meshes or None
+            return super().load_scene()
         return generate_scene(self.config.scene_seed), None
 
     def on_configure(self) -> None:
         cfg = self.config
-        scene, meshes = self.load_scene()
-        self.core = SimCore(scene, cfg.sim, cfg.seed, meshes)
-        self._lock = threading.Lock()
+        rates = {
+            "camera": cfg.sim.camera.rate_hz,
+            "map": cfg.sim.mapping.publish_rate_hz,
+            "pose": cfg.pose_rate_hz,
+            "tf_static": 1.0 / cfg.tf_static_period_s,
+        }
+        scene = self.start_simulation(rates, self._publish_due_streams)
         link = cfg.ros
         assert self.session is not None
         self.node = Ros2Node(
@@ -69,16 +63,6 @@ class RobotDouble(Service[RobotDoubleConfig]):
         wanted = [t for t in TOPIC_TYPES if cfg.publish_truth or t not in TRUTH_TOPICS]
         self._pub = {t: self.node.publisher(topics[t], TOPIC_TYPES[t]) for t in wanted}
         self.nav = Nav2Actions(self.node, self.core, self._lock, cfg, lambda: self.stopping)
-        self._pacer = ClockPacer(cfg.pacing)
-        for stream in cfg.pacing.follow:
-            self.ports.subscribe_configured(stream, functools.partial(self._on_followed, stream))
-        self._held_by: list[str] = []
-        self._timers = {
-            "camera": SimTimer(cfg.sim.camera.rate_hz),
-            "map": SimTimer(cfg.sim.mapping.publish_rate_hz),
-            "pose": SimTimer(cfg.pose_rate_hz),
-            "tf_static": SimTimer(1.0 / cfg.tf_static_period_s),
-        }
         self._last_pose: tuple[float, float, float, float] | None = None  # (t, x, y, yaw)
         self._T_base_cam = self.core.camera_pose((0.0, 0.0, 0.0))
         log.info(
@@ -91,9 +75,6 @@ class RobotDouble(Service[RobotDoubleConfig]):
             link.namespace or "/",
         )
 
-    def on_activate(self) -> None:
-        self.add_loop("step", self.config.step_rate_hz, self._step)
-
     def cleanup(self) -> None:
         node = getattr(self, "node", None)
         if node is not None:  # goals still running end CANCELED (``stopping``) before the node goes
@@ -103,37 +84,12 @@ class RobotDouble(Service[RobotDoubleConfig]):
         super().cleanup()
 
     def health_detail(self) -> dict[str, object]:
-        return {
-            "scene": self.core.scene.name,
-            "sim_time_s": round(self.core.time_s, 2),
-            "time_scale": self.config.time_scale,
-            "clock_held_by": self._held_by,
-            "ros": f"{self.config.ros.convention} domain {self.config.ros.domain_id}",
-        }
+        ros = self.config.ros
+        return {**super().health_detail(), "ros": f"{ros.convention} domain {ros.domain_id}"}
 
-    # -- clock -----------------------------------------------------------------------------------------
-    def _on_followed(self, stream: str, msg: Message) -> None:
-        header = getattr(msg, "header", None)
-        if not isinstance(header, Header):
-            raise SageError(ErrorCode.INVALID, f"{msg.SCHEMA} on {stream} has no header to pace the clock by")
+    def _publish_due_streams(self, now: float, due: set[str]) -> None:
         with self._lock:
-            stamp = check_not_ahead(
-                header.stamp_s, self.core.time_s, self.config.stamps.max_skew_s, f"{stream} stamp"
-            )
-            self._pacer.observe(stream, stamp, time.monotonic())
-
-    def _step(self) -> None:
-        """Advance the clock unless a lagging consumer holds it, then publish what fell due (sim time)."""
-        with self._lock:
-            self._held_by = self._pacer.holding(self.core.time_s, time.monotonic())
-            if self._held_by:
-                return
-            with self.metrics.stage("step"):
-                self.core.step(self.config.time_scale / self.config.step_rate_hz)
-            now = self.core.time_s
-            due = {name for name, timer in self._timers.items() if timer.due(now)}
             pose = self.core.base_pose()
-        self.metrics.set_gauge("sage_sim_time_seconds", "simulated time since the sim started", now)
         self._pub["clock"].publish(messages.clock(now))
         if "tf_static" in due:
             self._pub["tf_static"].publish(messages.static_tf(now, self._T_base_cam, self.config.frames))

@@ -1,35 +1,29 @@
 """Zenoh adapter of the simulator: sensors out, navigation requests in, in real time (``sage run sim``).
 
-A step loop advances the core by ``time_scale / step_rate_hz`` of sim time per tick, so sim time runs
-at most ``time_scale`` times faster than the wall clock, and slower while the pacer holds it: sim time
-never leads the scorer's and detector's newest results by more than ``pacing.max_lead_s``
-(:mod:`.clock`), so a loaded machine slows the robot down instead of blinding it. Camera frames, the
-SLAM map and the base pose are published at their configured sim-time rates; every stamp is sim
-time. ``nav/goto`` and ``nav/spin`` start an action and reply when it ends, like Nav2's action
+The step loop and its pacing are :mod:`.paced`'s (shared with the ROS 2 robot double): sim time runs
+at most ``time_scale`` times faster than the wall clock and never leads the scorer's and detector's
+newest results by more than ``pacing.max_lead_s``. Camera frames, the SLAM map and the base pose are
+published at their configured sim-time rates; every stamp is sim time. ``nav/goto`` and ``nav/spin`` start an action and reply when it ends, like Nav2's action
 servers; a new request preempts the running one, whose reply then says ``canceled``.
 """
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
-import threading
 import time
 from collections.abc import Callable
 from typing import ClassVar, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field
 
 from sage.common.config import ServiceSettings
 from sage.common.errors import ErrorCode, SageError
 from sage.common.frame_compression import compress_rgbd
-from sage.common.scene import MeshData, Scene, load_meshes, load_scene, mesh_files
 from sage.common.schemas import (
     Ack,
     CameraIntrinsics,
     Header,
-    Message,
     NavCancel,
     NavGoal,
     NavResult,
@@ -40,33 +34,14 @@ from sage.common.schemas import (
     RGBDFrame,
     SimTruthMsg,
 )
-from sage.common.service import Service
-from sage.common.stamps import check_not_ahead
-from sage.services.sim.clock import ClockPacer, PacingConfig, SimTimer
-from sage.services.sim.config import SimConfig
-from sage.services.sim.core import SimCore
+from sage.services.sim.paced import PacedSimulation, SimRunSettings
 
 log = logging.getLogger(__name__)
 
 
-class SimServiceConfig(ServiceSettings):
-    """The simulator service: which scene, how fast, and the simulator's own parameters."""
+class SimServiceConfig(SimRunSettings):
+    """The simulator service: which scene, how fast, the simulator's own parameters, what it publishes."""
 
-    sim: SimConfig = Field(default_factory=SimConfig)
-    scene_dir: str | None = Field(
-        default=None, description="scene directory; None: `sage run sim` generates the home of scene_seed"
-    )
-    scene_seed: int = Field(
-        default=0, ge=0, description="seed of the home `sage run sim` generates when scene_dir is None"
-    )
-    seed: int = Field(default=0, ge=0, description="seed of the start pose and the sensor noise")
-    time_scale: float = Field(
-        default=1.0, gt=0.0, le=50.0, description="sim seconds per wall second, at most (see pacing)"
-    )
-    pacing: PacingConfig = Field(default_factory=PacingConfig)
-    step_rate_hz: float = Field(
-        default=20.0, gt=0.0, le=1000.0, description="motion integration ticks per wall second"
-    )
     pose_rate_hz: float = Field(
         default=10.0, gt=0.0, le=1000.0, description="base pose publications per sim second"
     )
@@ -84,46 +59,21 @@ class SimServiceConfig(ServiceSettings):
         default=0.02, gt=0.0, le=1.0, description="how often a pending nav request checks its action"
     )
 
-    @model_validator(mode="after")
-    def _lead_covers_frames(self) -> SimServiceConfig:
-        """A consumer can only catch up to the newest frame, so the lead must span a few of them."""
-        period = 1.0 / self.sim.camera.rate_hz
-        if self.pacing.follow and self.pacing.max_lead_s < 2.0 * period:
-            raise ValueError(
-                f"pacing.max_lead_s is {self.pacing.max_lead_s} s but frames come every {period:.3g} s of sim "
-                "time: it must be at least two frame periods, or the clock would wait for a frame it has "
-                "not rendered (raise it, or set pacing.follow to [] to run on the wall clock alone)"
-            )
-        return self
 
-
-class SimService(Service[SimServiceConfig]):
+class SimService(PacedSimulation[SimServiceConfig]):
     """Simulates the scene in ``scene_dir``; scene generation belongs to the top layer (:meth:`load_scene`)."""
 
     name: ClassVar[str] = "sim"
     config_model: ClassVar[type[ServiceSettings]] = SimServiceConfig
 
-    def load_scene(self) -> tuple[Scene, dict[str, MeshData] | None]:
-        """The scene to simulate and its meshes (None: it has no mesh parts).
-
-        This service only reads scene directories; ``sage run sim`` registers a subclass
-        (``sage.scenes.service``) that generates the home of ``scene_seed`` when ``scene_dir`` is None.
-        """
-        scene_dir = self.config.scene_dir
-        if not scene_dir:
-            raise SageError(
-                ErrorCode.INVALID,
-                "sim: no scene_dir; set one, or start the service with `sage run sim`, which generates the "
-                "home of scene_seed",
-            )
-        scene = load_scene(scene_dir)
-        return scene, load_meshes(scene, scene_dir) if mesh_files(scene) else None
-
     def on_configure(self) -> None:
         cfg = self.config
-        scene, meshes = self.load_scene()
-        self.core = SimCore(scene, cfg.sim, cfg.seed, meshes)
-        self._lock = threading.Lock()
+        rates = {
+            "camera": cfg.sim.camera.rate_hz,
+            "map": cfg.sim.mapping.publish_rate_hz,
+            "pose": cfg.pose_rate_hz,
+        }
+        scene = self.start_simulation(rates, self._publish_due_streams)
         cam = cfg.sim.camera
         self._intrinsics = CameraIntrinsics.from_K(self.core.K, cam.width_px, cam.height_px)
         self._seq = {"rgbd": 0, "occupancy": 0, "pose": 0}
@@ -137,72 +87,9 @@ class SimService(Service[SimServiceConfig]):
         ports.serve("spin", self._spin)
         ports.serve("cancel", self._cancel)
         self._requests: dict[str, int] = {}
-        self._pacer = ClockPacer(cfg.pacing)
-        for stream in cfg.pacing.follow:
-            ports.subscribe_configured(stream, functools.partial(self._on_followed, stream))
-            self._count_held(stream, 0.0)  # exported from the start, so dashboards see a zero
-        self._held_by: list[str] = []
-        publish_rates = {
-            "camera": cfg.sim.camera.rate_hz,
-            "map": cfg.sim.mapping.publish_rate_hz,
-            "pose": cfg.pose_rate_hz,
-        }
-        self._timers = {name: SimTimer(rate) for name, rate in publish_rates.items()}
         log.info("sim: scene %s (%.0f m2, %d objects)", scene.name, scene.area_m2, len(scene.objects))
 
-    def on_activate(self) -> None:
-        self.add_loop("step", self.config.step_rate_hz, self._step)
-
-    def health_detail(self) -> dict[str, object]:
-        return {
-            "scene": self.core.scene.name,
-            "sim_time_s": round(self.core.time_s, 2),
-            "time_scale": self.config.time_scale,
-            "clock_held_by": self._held_by,
-        }
-
-    def _header(self, stream: str) -> Header:
-        self._seq[stream] += 1
-        return Header(
-            robot_id=self.config.robot_id, frame_id="map", stamp_s=self.core.time_s, seq=self._seq[stream]
-        )
-
-    # -- loops -----------------------------------------------------------------------------------------
-    def _count_held(self, stream: str, steps: float) -> None:
-        self.metrics.count(
-            "sage_sim_clock_held_steps_total",
-            "steps the sim clock held because a followed stream lagged",
-            steps,
-            stream=stream,
-        )
-
-    def _on_followed(self, stream: str, msg: Message) -> None:
-        header = getattr(msg, "header", None)
-        if not isinstance(header, Header):
-            raise SageError(ErrorCode.INVALID, f"{msg.SCHEMA} on {stream} has no header to pace the clock by")
-        with self._lock:  # a result for a frame not yet rendered is a forgery: refused and counted
-            stamp = check_not_ahead(
-                header.stamp_s, self.core.time_s, self.config.stamps.max_skew_s, f"{stream} stamp"
-            )
-            self._pacer.observe(stream, stamp, time.monotonic())
-
-    def _step(self) -> None:
-        """Advance the clock unless the pacer holds it, then publish each stream whose sim-time period passed.
-
-        Rendering on this thread is deliberate: while a frame renders the clock stands still, so frames
-        come at their sim-time rate however slow the CPU is, as in the synchronous runner.
-        """
-        with self._lock:
-            self._held_by = self._pacer.holding(self.core.time_s, time.monotonic())
-            for stream in self._held_by:
-                self._count_held(stream, 1.0)
-            if self._held_by:
-                return
-            with self.metrics.stage("step"):
-                self.core.step(self.config.time_scale / self.config.step_rate_hz)
-            now = self.core.time_s
-            due = {name for name, timer in self._timers.items() if timer.due(now)}
-        self.metrics.set_gauge("sage_sim_time_seconds", "simulated time since the sim started", now)
+    def _publish_due_streams(self, _now_s: float, due: set[str]) -> None:
         if "pose" in due:
             self._publish_pose()
         if "camera" in due:
@@ -210,6 +97,13 @@ class SimService(Service[SimServiceConfig]):
         if "map" in due:
             self._publish_map()
 
+    def _header(self, stream: str) -> Header:
+        self._seq[stream] += 1
+        return Header(
+            robot_id=self.config.robot_id, frame_id="map", stamp_s=self.core.time_s, seq=self._seq[stream]
+        )
+
+    # -- streams ---------------------------------------------------------------------------------------
     def _publish_frame(self) -> None:
         with self._lock, self.metrics.stage("render"):
             obs = self.core.render_rgbd()
