@@ -13,27 +13,17 @@ from typing import Annotated, Literal
 from pydantic import Field, StringConstraints, model_validator
 
 from sage.common.config import StrictModel
+from sage.common.ros2.link import NODE_NAME, Ros2Link
 from sage.services.sim.paced import SimRunSettings
 
 RosName = Annotated[str, StringConstraints(pattern=r"^/?[A-Za-z_][A-Za-z0-9_/]*$", max_length=200)]
 FrameId = Annotated[str, StringConstraints(pattern=r"^[A-Za-z_][A-Za-z0-9_/]*$", max_length=100)]
 
 
-class Ros2Link(StrictModel):
-    """How ROS 2 travels over Zenoh: the key convention, the domain and the node's namespace."""
+class DoubleLink(Ros2Link):
+    """How ROS 2 travels over Zenoh, and the double's node name."""
 
-    convention: Literal["rmw_zenoh", "ros2dds"] = Field(
-        default="rmw_zenoh", description="rmw_zenoh (ROS 2 on Zenoh) or ros2dds (zenoh-bridge-ros2dds)"
-    )
-    domain_id: int = Field(default=0, ge=0, le=232, description="ROS_DOMAIN_ID")
-    namespace: str = Field(
-        default="",
-        pattern=r"^(/[A-Za-z_][A-Za-z0-9_]*)*$",
-        description="ROS namespace of the robot, e.g. /robot1",
-    )
-    node_name: str = Field(
-        default="sage_robot_double", pattern=r"^[A-Za-z_][A-Za-z0-9_]*$", description="ROS node name"
-    )
+    node_name: str = Field(default="sage_robot_double", pattern=NODE_NAME, description="ROS node name")
 
 
 class DoubleTopics(StrictModel):
@@ -112,7 +102,7 @@ class RobotDoubleConfig(SimRunSettings):
     nav_poll_s: float = Field(
         default=0.02, gt=0.0, le=1.0, description="how often a running goal checks its sim action"
     )
-    ros: Ros2Link = Field(default_factory=Ros2Link)
+    ros: DoubleLink = Field(default_factory=DoubleLink)
     topics: DoubleTopics = Field(default_factory=DoubleTopics)
     frames: DoubleFrames = Field(default_factory=DoubleFrames)
 

@@ -21,7 +21,6 @@ import math
 from typing import ClassVar
 
 from sage.common.config import ServiceSettings
-from sage.common.ros2.keys import convention
 from sage.common.ros2.node import Ros2Node
 from sage.common.scene import MeshData, Scene
 from sage.ros2 import messages
@@ -56,9 +55,7 @@ class RobotDouble(PacedSimulation[RobotDoubleConfig]):
         scene = self.start_simulation(rates, self._publish_due_streams)
         link = cfg.ros
         assert self.session is not None
-        self.node = Ros2Node(
-            self.session, convention(link.convention, link.domain_id, link.namespace), link.node_name
-        )
+        self.node = Ros2Node(self.session, link.keys(), link.node_name)
         topics = cfg.topics.model_dump()
         wanted = [t for t in TOPIC_TYPES if cfg.publish_truth or t not in TRUTH_TOPICS]
         self._pub = {t: self.node.publisher(topics[t], TOPIC_TYPES[t]) for t in wanted}

@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 from sage.common.config import ServiceSettings
 from sage.common.errors import ErrorCode, RpcError
 from sage.common.ros2.actions import ActionClient
-from sage.common.ros2.keys import Qos, convention, normalize_namespace
+from sage.common.ros2.keys import Qos, normalize_namespace
 from sage.common.ros2.node import Ros2Node
 from sage.common.schemas import (
     Ack,
@@ -71,7 +71,7 @@ class Ros2BridgeService(Service[Ros2BridgeConfig]):
         self._published = {"rgbd": 0, "pose": 0, "occupancy": 0}
         if self.session is None:
             raise RuntimeError("ros2-bridge: configured without a Zenoh session")
-        keys = convention(cfg.ros.convention, cfg.ros.domain_id, cfg.ros.namespace)
+        keys = cfg.ros.keys()
         self._node = Ros2Node(self.session, keys, cfg.ros.node_name, normalize_namespace(cfg.ros.namespace))
         self.nav = NavBridge(
             ActionClient(self._node, cfg.actions.navigate_to_pose, NAVIGATE),

@@ -13,6 +13,7 @@ from typing import Literal
 from pydantic import Field
 
 from sage.common.config import ServiceSettings, StrictModel
+from sage.common.ros2.link import NODE_NAME, Ros2Link
 
 ROS_NAME = r"^/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$"
 """A ROS topic or action name (absolute, or relative to the namespace): no empty or trailing parts."""
@@ -23,23 +24,11 @@ def _topic(default: str, description: str) -> str:
     return Field(default=default, pattern=ROS_NAME, description=description)
 
 
-class RosSettings(StrictModel):
-    """How ROS 2 traffic is carried on Zenoh."""
+class RosSettings(Ros2Link):
+    """How ROS 2 traffic is carried on Zenoh, and the bridge's node name."""
 
-    convention: Literal["rmw_zenoh", "ros2dds"] = Field(
-        default="rmw_zenoh",
-        description="rmw_zenoh (ROS 2 on Zenoh itself) or ros2dds (zenoh-bridge-ros2dds in front of DDS)",
-    )
-    domain_id: int = Field(default=0, ge=0, le=232, description="ROS_DOMAIN_ID of the robot")
-    namespace: str = Field(
-        default="",
-        pattern=r"^(/?[A-Za-z_][A-Za-z0-9_]*)*$",
-        description="namespace relative names resolve in",
-    )
     node_name: str = Field(
-        default="sage_ros2_bridge",
-        pattern=r"^[A-Za-z_][A-Za-z0-9_]*$",
-        description="the bridge's ROS node name",
+        default="sage_ros2_bridge", pattern=NODE_NAME, description="the bridge's ROS node name"
     )
 
 
