@@ -12,6 +12,9 @@ workers: 2
 example_trajectories: 4
 stack:
   sim.raycast_threads: 1
+  # The raster camera (docs/simulator.md, "Camera backends": the ray caster's depth and ids on every
+  # interior pixel, about 4.5x faster): every arm sees the same renderer, so the comparison is unchanged.
+  sim.renderer: raster
 arms:
   - name: sage
     description: "SAGE, DESIGN.md section 6 defaults (beta 0.6, top-k 10, Noisy-OR of all sources)"
