@@ -161,7 +161,7 @@ def _read_image(data: bytes, width: int, height: int, mode_16bit: bool) -> np.nd
         with Image.open(io.BytesIO(data)) as image:
             image.load()
             array = np.asarray(image)
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, ImportError) as exc:  # ImportError: ultralytics' Image.open patch (pi-heif)
         raise ValueError(f"image bytes cannot be decoded: {exc}") from exc
     expected = (height, width) if mode_16bit else (height, width, 3)
     if array.shape != expected:

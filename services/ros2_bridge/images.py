@@ -107,5 +107,7 @@ def compressed_to_rgb(msg: Any, what: str = "compressed colour image") -> np.nda
             return np.asarray(picture.convert("RGB"), dtype=np.uint8)
     except RosInputError:
         raise
-    except (OSError, ValueError, PilImage.DecompressionBombError) as exc:
+    except (OSError, ValueError, ImportError, PilImage.DecompressionBombError) as exc:
+        # ImportError: once ultralytics is imported in a process it patches Image.open to try pi-heif
+        # on bytes Pillow cannot read, and without pi-heif that raises instead of Pillow's own error
         raise RosInputError("decode", f"{what}: cannot decode ({exc})") from exc

@@ -220,6 +220,11 @@ def test_the_compose_command_line_container_finds_the_stack_by_its_environment(s
     env = {k: str(v) for k, v in container["environment"].items()}
     assert env["SAGE_CONNECT"] == "tcp/zenoh:7447"
     env["SAGE_CONNECT"] = stack.router
+    # the container logs in as the operator with the password of the secrets volume; this test's
+    # router has no access control (a Zenoh router without a dictionary refuses a link that offers
+    # credentials), so they are dropped here: logging in is tested in tests/deploy
+    assert env.pop("SAGE_ZENOH_USER") == "operator"
+    assert env.pop("SAGE_ZENOH_PASSWORD_FILE") == "/etc/sage/secrets/password"
     done = subprocess.run(
         [*SAGE, "search", "bed", "--json", "--time-limit-s", "2"],
         capture_output=True,
