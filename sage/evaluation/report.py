@@ -1,7 +1,8 @@
 """``sage eval report RUN``: a Markdown report with tables and plots, recomputed from the run's files.
 
 Sections: provenance and throughput; SR and SPL per arm (plain means, and median with IQR over
-per-episode means, thesis eq. 42) for both success definitions; curves over swept parameters (E2 beta,
+per-episode means, thesis eq. 42) for both success definitions; the paired comparison with the ``sage`` arm
+(bootstrap intervals over episodes, queries won and lost, SPL per query position: ``report_paired.py``); curves over swept parameters (E2 beta,
 E3 top-k); failure modes; detection confusion matrices (thesis table 12) at tau 0.5, 0.6, 0.8 and
 precision-recall curves (E4); per-stage latency, implied rates and memory (E5); example trajectories
 against the shortest path. Every number comes from the simulator's sensor models, and the report says so.
@@ -31,6 +32,7 @@ from sage.services.sim.core import SimCore
 from sage.stack import StackConfig
 
 from .config import EvalConfig, expand_arms
+from .figures import save_figure
 from .metrics import (
     FAILURE_MODES,
     LABELS,
@@ -49,6 +51,7 @@ from .metrics import (
     summarize_arm,
 )
 from .paths import any_angle_path
+from .report_paired import paired_section
 from .results import ResultStore, finite_json, read_run_json
 from .success_region import success_region
 
@@ -85,6 +88,8 @@ def write_report(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict
 
     lines = _header(info, config, records)
     lines += _navigation(summaries, out)
+    paired_lines, paired = paired_section(arms, out)
+    lines += paired_lines
     lines += _sweeps(config, summaries, out)
     lines += _failures(summaries, out)
     detection = _detection(perceiving, out) if perceiving else {}
@@ -95,7 +100,8 @@ def write_report(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     summary = {
         "run": str(run_dir),
-        "arms": {a: s.to_json() for a, s in summaries.items()},
+        "arms": {a: {**s.to_json(), **paired["arms"][a]} for a, s in summaries.items()},
+        "reference_arm": paired["reference"],
         "detection": detection,
         "latency": stage_latency(records),
     }
@@ -388,7 +394,7 @@ def _plot_sr_spl(summaries: Mapping[str, ArmSummary], path: Path) -> None:
     ax.set_ylabel("per-episode value")
     ax.legend(fontsize=8)
     ax.set_title("SR and SPL (bars: median over episodes, dots: mean over queries)", fontsize=9)
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def _plot_sweep(series: Mapping[str, list[tuple[float, ArmSummary]]], x_label: str, path: Path) -> None:
@@ -407,7 +413,7 @@ def _plot_sweep(series: Mapping[str, list[tuple[float, ArmSummary]]], x_label: s
         ax.set_ylabel(metric.upper())
         ax.set_ylim(0, 1.05)
         ax.legend(fontsize=8)
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def _plot_failures(summaries: Mapping[str, ArmSummary], path: Path) -> None:
@@ -422,7 +428,7 @@ def _plot_failures(summaries: Mapping[str, ArmSummary], path: Path) -> None:
     ax.set_ylim(0, 1.0)
     ax.tick_params(axis="x", labelrotation=30, labelsize=8)
     ax.legend(fontsize=7)
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def _plot_pr(curves: Mapping[str, list[dict[str, float]]], path: Path) -> None:
@@ -441,7 +447,7 @@ def _plot_pr(curves: Mapping[str, list[dict[str, float]]], path: Path) -> None:
     ax.set_ylim(0, 1.02)
     ax.set_title("post-hoc sweep of tau from 0 to 1 (step 0.01)", fontsize=9)
     ax.legend(fontsize=7)
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def _plot_confusion(arms: Mapping[str, Sequence[Record]], path: Path, tau: float = 0.8) -> None:
@@ -457,13 +463,7 @@ def _plot_confusion(arms: Mapping[str, Sequence[Record]], path: Path, tau: float
         ax.set_xticks([0, 1], ["target", "other / unseen"], fontsize=7)
         ax.set_yticks([0, 1], ["committed", "none committed"], fontsize=7)
         ax.set_title(f"{arm}\ntau {tau}", fontsize=8)
-    _save(fig, path)
-
-
-def _save(fig: Any, path: Path) -> None:
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 # ------------------------------------------------------------------------------ formatting

@@ -150,15 +150,27 @@ def test_report_from_the_files(first_run: tuple[Path, EvalConfig], tmp_path: Pat
     text = path.read_text()
     for heading in (
         "Success rate and SPL",
+        "Paired comparison",
         "Failure modes",
         "confusion matrices",
         "Loop rates",
         "simulator's sensor models",
     ):
         assert heading in text
-    for figure in ("sr_spl.png", "failure_modes.png", "pr_curves.png", "confusion.png"):
+    for figure in (
+        "sr_spl.png",
+        "spl_by_position.png",
+        "failure_modes.png",
+        "pr_curves.png",
+        "confusion.png",
+    ):
         assert (tmp_path / "report" / figure).stat().st_size > 5_000
-    assert set(summary["arms"]) == {"sage", "oracle"}
+    assert set(summary["arms"]) == {"sage", "oracle"} and summary["reference_arm"] == "sage"
+    oracle = summary["arms"]["oracle"]
+    assert oracle["sr_ci"]["low"] <= oracle["sr"] <= oracle["sr_ci"]["high"]
+    paired = oracle["paired_to_reference"]
+    assert paired["reference"] == "sage" and paired["queries"] == 2
+    assert paired["sr_difference"]["value"] == pytest.approx(oracle["sr"] - summary["arms"]["sage"]["sr"])
     assert "sage" in summary["detection"]["confusion"] and "oracle" not in summary["detection"]["confusion"]
 
 

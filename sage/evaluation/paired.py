@@ -1,0 +1,176 @@
+"""Paired statistics between arms: every arm runs the same episodes (same scene, start pose and queries),
+so a difference between two arms is best judged query by query, not as two independent means.
+
+Queries inside one episode are not independent (they share the robot's memory and its position after the
+previous query), so every interval here is a *cluster bootstrap over episodes*: an episode is drawn with
+replacement together with all of its queries, and the statistic is recomputed over the drawn queries. With
+few episodes the intervals are wide, which is the point: they say how much the run can tell.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from .metrics import Record
+
+BOOTSTRAP_DRAWS = 4000
+"""Resamples per interval: enough that a 95 % interval's ends move by well under 0.01 between seeds."""
+LEVEL = 0.95
+
+EpisodeKey = tuple[int, int]
+"""An episode across arms: (scene seed, start index); the arm is not part of it."""
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate with its bootstrap confidence interval."""
+
+    value: float
+    low: float
+    high: float
+
+    @property
+    def excludes_zero(self) -> bool:
+        return self.low > 0.0 or self.high < 0.0
+
+
+@dataclass(frozen=True)
+class Discordance:
+    """Queries won and lost against the reference arm on success, with the exact two-sided McNemar p-value
+    (a binomial test on the discordant pairs: under "no difference" a win and a loss are equally likely)."""
+
+    won: int
+    lost: int
+    both_succeeded: int
+    both_failed: int
+    p_value: float
+
+
+@dataclass(frozen=True)
+class PairedComparison:
+    """One arm against the reference arm on the queries both ran."""
+
+    arm: str
+    reference: str
+    queries: int
+    episodes: int
+    sr_difference: Interval
+    spl_difference: Interval
+    success: Discordance
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def episode_key(record: Record) -> EpisodeKey:
+    return int(record["scene_seed"]), int(record["start_index"])
+
+
+def _clusters(records: Sequence[Record], field: str) -> dict[EpisodeKey, list[float]]:
+    groups: dict[EpisodeKey, list[float]] = defaultdict(list)
+    for r in records:
+        groups[episode_key(r)].append(float(r[field]))
+    return dict(groups)
+
+
+def cluster_bootstrap(
+    clusters: Sequence[Sequence[float]], draws: int = BOOTSTRAP_DRAWS, seed: int = 0, level: float = LEVEL
+) -> Interval:
+    """The mean over all values, with a percentile interval from resampling whole clusters.
+
+    A draw sums the values and counts of the drawn clusters, so the statistic stays the per-query mean
+    (eqs. 40 and 41) while the resampling respects that queries of one episode move together.
+    """
+    if not clusters or not any(clusters):
+        return Interval(math.nan, math.nan, math.nan)
+    sums = np.array([sum(c) for c in clusters], dtype=float)
+    counts = np.array([len(c) for c in clusters], dtype=float)
+    value = float(sums.sum() / counts.sum())
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(clusters), size=(draws, len(clusters)))
+    means = sums[picks].sum(axis=1) / counts[picks].sum(axis=1)
+    tail = (1.0 - level) / 2.0 * 100.0
+    low, high = np.percentile(means, [tail, 100.0 - tail])
+    return Interval(value, float(low), float(high))
+
+
+def arm_interval(records: Sequence[Record], field: str, seed: int = 0) -> Interval:
+    """Mean of ``field`` over an arm's queries with its cluster-bootstrap interval."""
+    return cluster_bootstrap(list(_clusters(records, field).values()), seed=seed)
+
+
+def mcnemar(pairs: Sequence[tuple[bool, bool]]) -> Discordance:
+    """Wins, losses and the exact McNemar p-value of (arm success, reference success) pairs."""
+    won = sum(1 for a, r in pairs if a and not r)
+    lost = sum(1 for a, r in pairs if r and not a)
+    n = won + lost
+    if n == 0:
+        p = 1.0
+    else:
+        k = min(won, lost)
+        p = min(1.0, 2.0 * sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n)
+    return Discordance(
+        won=won,
+        lost=lost,
+        both_succeeded=sum(1 for a, r in pairs if a and r),
+        both_failed=sum(1 for a, r in pairs if not a and not r),
+        p_value=p,
+    )
+
+
+def compare(
+    arm: str, records: Sequence[Record], reference: str, reference_records: Sequence[Record]
+) -> PairedComparison:
+    """``arm`` minus ``reference`` on SR and SPL over the queries both ran, matched by episode and index."""
+    theirs = {(*episode_key(r), int(r["query_index"])): r for r in reference_records}
+    matched = [
+        (r, theirs[key]) for r in records if (key := (*episode_key(r), int(r["query_index"]))) in theirs
+    ]
+    if not matched:
+        raise ValueError(
+            f"arms {arm!r} and {reference!r} share no queries: were they run on the same episodes?"
+        )
+    diffs: dict[str, dict[EpisodeKey, list[float]]] = {"success": defaultdict(list), "spl": defaultdict(list)}
+    for mine, ref in matched:
+        for field, groups in diffs.items():
+            groups[episode_key(mine)].append(float(mine[field]) - float(ref[field]))
+    return PairedComparison(
+        arm=arm,
+        reference=reference,
+        queries=len(matched),
+        episodes=len(diffs["success"]),
+        sr_difference=cluster_bootstrap(list(diffs["success"].values())),
+        spl_difference=cluster_bootstrap(list(diffs["spl"].values())),
+        success=mcnemar([(bool(m["success"]), bool(r["success"])) for m, r in matched]),
+    )
+
+
+def reference_arm(arms: Sequence[str]) -> str:
+    """The arm the others are compared with: ``sage`` when the run has it, else the first configured arm."""
+    if not arms:
+        raise ValueError("a run without arms has nothing to compare")
+    return "sage" if "sage" in arms else arms[0]
+
+
+def paired_comparisons(arms: Mapping[str, Sequence[Record]]) -> list[PairedComparison]:
+    """Every arm against the reference arm, in the run's arm order."""
+    reference = reference_arm(list(arms))
+    return [compare(a, rs, reference, arms[reference]) for a, rs in arms.items() if a != reference]
+
+
+def spl_by_position(records: Sequence[Record]) -> list[Interval]:
+    """Mean SPL of the k-th query of every episode, k = 0, 1, ..., with an episode-bootstrap interval.
+
+    The thesis's claim about the memory is about later queries (they reuse what earlier ones saw), so the
+    curve over query positions is where it shows, if it shows.
+    """
+    positions: dict[int, list[list[float]]] = defaultdict(list)
+    for r in records:
+        positions[int(r["query_index"])].append([float(r["spl"])])
+    return [cluster_bootstrap(positions[k], seed=k) for k in sorted(positions)]
