@@ -155,13 +155,19 @@ def decompress_frame(frame: CompressedFrame) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
+IMAGE_DECODE_ERRORS = (OSError, ValueError, ImportError, Image.DecompressionBombError)
+"""What Pillow can raise on bytes or files it cannot read. ImportError: once ultralytics is imported in a
+process, it patches ``Image.open`` to retry with pi-heif on bytes Pillow cannot read, and without pi-heif
+that raises ImportError instead of Pillow's own error. Every decoder of untrusted images catches these."""
+
+
 def _read_image(data: bytes, width: int, height: int, mode_16bit: bool) -> np.ndarray:
     """Decode an image file's bytes and check its size and kind (PNG or JPEG, by Pillow)."""
     try:
         with Image.open(io.BytesIO(data)) as image:
             image.load()
             array = np.asarray(image)
-    except (OSError, ValueError, ImportError) as exc:  # ImportError: ultralytics' Image.open patch (pi-heif)
+    except IMAGE_DECODE_ERRORS as exc:
         raise ValueError(f"image bytes cannot be decoded: {exc}") from exc
     expected = (height, width) if mode_16bit else (height, width, 3)
     if array.shape != expected:

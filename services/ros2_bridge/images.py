@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from PIL import Image as PilImage
 
+from sage.common.frame_compression import IMAGE_DECODE_ERRORS
 from sage.services.ros2_bridge.rejection import RosInputError
 
 MAX_SIDE_PX = 8192
@@ -107,7 +108,5 @@ def compressed_to_rgb(msg: Any, what: str = "compressed colour image") -> np.nda
             return np.asarray(picture.convert("RGB"), dtype=np.uint8)
     except RosInputError:
         raise
-    except (OSError, ValueError, ImportError, PilImage.DecompressionBombError) as exc:
-        # ImportError: once ultralytics is imported in a process it patches Image.open to try pi-heif
-        # on bytes Pillow cannot read, and without pi-heif that raises instead of Pillow's own error
+    except IMAGE_DECODE_ERRORS as exc:
         raise RosInputError("decode", f"{what}: cannot decode ({exc})") from exc
