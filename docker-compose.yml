@@ -255,10 +255,12 @@ services:
 
   # -- profile ros2: the robot side of a ROS 2 robot (docs/robot.md) -------------------------------------
   # The bridge reads the robot's topics and drives Nav2 in the simulator's place:
-  #   COMPOSE_PROFILES=cpu,ros2 docker compose up --scale sim=0
+  #   COMPOSE_PROFILES=gpu,ros2 docker compose up --scale sim=0
   # with the robot's Zenoh (rmw_zenoh's router or zenoh-bridge-ros2dds) connected to this router.
   # Profile ros2-double adds the ROS 2 robot double, the simulator published as such a robot, to try it
-  # without one: COMPOSE_PROFILES=cpu,ros2,ros2-double docker compose up --scale sim=0
+  # without one: COMPOSE_PROFILES=cpu,ros2,ros2-double SAGE_ROS2_TRUTH=true docker compose up --scale sim=0
+  # (profile cpu's sim sensor models need the double's instance-id images, which the bridge forwards only
+  # with truth on; a real robot sends none, and the gpu profile's models need none).
   ros2-bridge:
     <<: *sage
     profiles: [ros2]
@@ -271,6 +273,7 @@ services:
       SAGE_ROS2_BRIDGE__METRICS_HOST: 0.0.0.0  # Prometheus scrapes from another container
       SAGE_ROS2_BRIDGE__ROS__CONVENTION: ${SAGE_ROS2_CONVENTION:-rmw_zenoh}
       SAGE_ROS2_BRIDGE__ROS__DOMAIN_ID: ${ROS_DOMAIN_ID:-0}
+      SAGE_ROS2_BRIDGE__TRUTH: ${SAGE_ROS2_TRUTH:-false}
       SAGE_ROS2_BRIDGE__ZENOH__USER: ros2-bridge
       SAGE_ROS2_BRIDGE__ZENOH__PASSWORD_FILE: /etc/sage/secrets/password  # its own folder of the secrets volume
     volumes:
