@@ -89,7 +89,7 @@ def _plot_positions(positions: Mapping[str, Sequence[Interval]], path: Path) -> 
     ax.set_xlabel("query position in the episode")
     ax.set_ylabel("SPL (mean, 95 % CI)")
     ax.set_ylim(0, 1.05)
-    ax.xaxis.get_major_locator().set_params(integer=True)
+    ax.set_xticks(range(max((len(v) for v in positions.values()), default=0)))
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     save_figure(fig, path)
 
