@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -18,6 +19,9 @@ from sage.common.transport import Transport, free_tcp_port, open_session
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# the text encoder's vectors on disk: a fresh folder per test session, so tests never read or write the
+# user's own cache (services started as subprocesses inherit it)
+os.environ.setdefault("SAGE_CACHE_DIR", tempfile.mkdtemp(prefix="sage-test-cache-"))
 
 
 @pytest.fixture

@@ -126,7 +126,7 @@ class DetectionProbe:
         if result is None or result.detections.truth_ids is None or not result.nodes:
             return
         truth = result.detections.truth_ids
-        for track in self._coordinator.world.detections.tracks.values():
+        for track in self._coordinator.world.detections.active.values():  # the tracks just fused are active
             if abs(track.last_seen_s - stamp_s) > _STAMP_TOLERANCE_S:
                 continue
             # the track's latest observation set its s_det to that node's confidence (detections.py)

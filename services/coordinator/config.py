@@ -301,6 +301,12 @@ class DetectionConfig(StrictModel):
         description="two-stage confirmation (thesis 5.4): after the approach, a fresh detection at the "
         "hard threshold; false: declared found on arrival, single-stage as in VLFM",
     )
+    max_tracks: int = Field(
+        default=1000,
+        ge=1,
+        description="past this many tracks in a task the weakest dormant, never-approached ones are "
+        "dropped (docs/concepts.md, 'Detection tracks'); the only track rule that can change a decision",
+    )
 
     @model_validator(mode="after")
     def _thresholds_ordered(self) -> DetectionConfig:

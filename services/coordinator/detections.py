@@ -6,6 +6,17 @@ detection at the hard threshold". A track gathers the observations of one object
 ``match_radius_m`` (planar) of a track join it, greedily by confidence; its position is the
 confidence-weighted mean of its observations, its s_det the latest confidence, and s_map, s_mem, s_fused
 (eq. 38) are computed when an observation arrives, with the maps as they are then.
+
+Tracks accumulate over a task (about one per object seen, plus spurious ones), so the per-tick work
+looks only at the *active* tracks, those observed within ``max_gap_s``: only they can be sustained
+candidates (:func:`sustained` needs a recent observation), and a dormant track changes only when an
+observation joins it again, which makes it active. Dormant tracks stay for association, so an object
+seen again continues its own track (position, attempts), and their fused nodes are kept rather than
+rebuilt per tick; none of this changes what the tree decides. Only past ``max_tracks`` tracks are any
+dropped: the weakest (lowest s_fused, then the longest unseen) of the dormant tracks never approached.
+That bound keeps a task of any length finite; it is the one rule that can change a decision (an object
+whose old track was dropped starts a new one), and it is set far above what a task of our evaluations
+gathers (docs/benchmarks.md, "Coordinator").
 """
 
 from __future__ import annotations
@@ -98,12 +109,46 @@ class DetectionTracker:
     def __init__(self, config: DetectionConfig) -> None:
         self.config = config
         self.tracks: dict[int, DetectionTrack] = {}
+        self.active: dict[int, DetectionTrack] = {}
+        """The tracks observed within ``max_gap_s`` of the last :meth:`retire` (and any updated since)."""
+        self.dropped = 0
+        self._nodes: dict[int, SearchNode] = {}
         self._next_id = 1
 
     def reset(self) -> None:
         """Forget every track (start of a new task)."""
         self.tracks.clear()
+        self.active.clear()
+        self._nodes.clear()
+        self.dropped = 0
         self._next_id = 1
+
+    def retire(self, now_s: float) -> list[DetectionTrack]:
+        """Make the tracks not observed within ``max_gap_s`` of ``now_s`` dormant; returns the active ones."""
+        gap = self.config.max_gap_s
+        for track_id in [k for k, t in self.active.items() if now_s - t.last_seen_s > gap]:
+            del self.active[track_id]
+        return list(self.active.values())
+
+    def node(self, track: DetectionTrack) -> SearchNode:
+        """The track's fused node, built again only after an observation changed the track."""
+        node = self._nodes.get(track.track_id)
+        if node is None:
+            node = self._nodes[track.track_id] = track.node()
+        return node
+
+    def _bound(self, now_s: float) -> None:
+        """Drop the weakest dormant, never-approached tracks while there are more than ``max_tracks``."""
+        excess = len(self.tracks) - self.config.max_tracks
+        if excess <= 0:
+            return
+        self.retire(now_s)
+        spare = [t for t in self.tracks.values() if t.track_id not in self.active and t.attempts == 0]
+        spare.sort(key=lambda t: (t.s_fused, t.last_seen_s, t.track_id))
+        for track in spare[:excess]:
+            del self.tracks[track.track_id]
+            self._nodes.pop(track.track_id, None)
+            self.dropped += 1
 
     def update(
         self,
@@ -150,6 +195,8 @@ class DetectionTracker:
                 self.tracks[track.track_id] = track
                 self._next_id += 1
             previous_seen = track.last_seen_s if track.n_observations else None
+            self.active[track.track_id] = track
+            self._nodes.pop(track.track_id, None)
             w = max(obs.confidence, 1e-6)
             track.position = (track.position * track.weight + pos * w) / (track.weight + w)
             track.weight += w
@@ -170,6 +217,7 @@ class DetectionTracker:
                 soft_threshold,
                 self.config.max_gap_s,
             )
+        self._bound(stamp_s)
         return [t for t, _ in touched]
 
     def is_sustained(self, track: DetectionTrack, now_s: float) -> bool:

@@ -28,7 +28,7 @@ from sage.common.geometry.grid import FREE, OCCUPIED, UNKNOWN, GridGeometry
 
 from .config import ExplorationMapConfig
 from .grid import Box, disk_offsets, remap, union_boxes
-from .visibility import VisibilityCaster
+from .visibility import Caster
 
 
 class ExplorationMap:
@@ -99,7 +99,7 @@ class ExplorationMap:
         self.geometry = geometry
         self._changed = (0, geometry.rows - 1, 0, geometry.cols - 1)
 
-    def cast_pending(self, occupancy: np.ndarray, caster: VisibilityCaster) -> int:
+    def cast_pending(self, occupancy: np.ndarray, caster: Caster) -> int:
         """Cast the recorded poses not cast yet; returns how many were cast."""
         if self.seen is None or self.geometry is None:
             return 0
@@ -121,7 +121,7 @@ class ExplorationMap:
         self._n_cast = len(self.poses)
         return len(pending)
 
-    def rebuild(self, occupancy: np.ndarray, caster: VisibilityCaster) -> None:
+    def rebuild(self, occupancy: np.ndarray, caster: Caster) -> None:
         """Cast every recorded pose again from scratch against the given SLAM grid."""
         if self.seen is None:
             return

@@ -53,8 +53,9 @@ def cluster_centroids(mask: np.ndarray, min_cells: int, max_cells: int) -> tuple
     labels, n = ndimage.label(mask, structure=_EIGHT_CONNECTED)
     if n == 0:
         return np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
-    rows, cols = np.nonzero(labels)
-    lab = labels[rows, cols]
+    flat = np.flatnonzero(mask)  # the labelled cells, in the order np.nonzero(labels) gives them
+    rows, cols = np.divmod(flat, mask.shape[1])
+    lab = labels.reshape(-1)[flat]
     sizes = np.bincount(lab, minlength=n + 1)
     sum_r = np.bincount(lab, weights=rows, minlength=n + 1)
     sum_c = np.bincount(lab, weights=cols, minlength=n + 1)

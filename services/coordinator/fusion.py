@@ -54,9 +54,10 @@ def aggregated_cost(
     if node_xy.shape[0] == 0:
         return np.zeros(0)
     rows, cols, valid, dist = disk_cells(geometry, node_xy, r_cost_m)
-    known = valid & (occupancy[rows, cols] != UNKNOWN)
+    flat = rows * geometry.cols + cols  # 1D takes: several times faster than 2D indexing
+    known = valid & (occupancy.reshape(-1)[flat] != UNKNOWN)
     cost = inflation_cost(
-        obstacle_distance_m[rows, cols],
+        obstacle_distance_m.reshape(-1)[flat],
         robot_radius_m,
         costmap.inflation_radius_m,
         costmap.cost_scaling_factor_per_m,

@@ -53,11 +53,10 @@ def validate_occupancy(grid: np.ndarray) -> None:
         raise ValueError(f"occupancy grid must be a numpy array, got {type(grid).__name__}")
     if grid.ndim != 2 or grid.dtype != np.int8:
         raise ValueError(f"occupancy grid must be a 2D int8 array, got dtype {grid.dtype} shape {grid.shape}")
-    counts = np.bincount(grid.view(np.uint8).ravel(), minlength=256)
-    counts[[UNKNOWN & 0xFF, FREE, OCCUPIED]] = 0
-    bad = np.flatnonzero(counts).astype(np.uint8).view(np.int8)
-    if bad.size:
-        raise ValueError(f"occupancy grid values must be -1, 0 or 100, found {sorted(bad.tolist())[:5]}")
+    bad = (grid != UNKNOWN) & (grid != FREE) & (grid != OCCUPIED)  # three comparisons: ~10x a bincount
+    if bad.any():
+        found = np.unique(grid[bad])
+        raise ValueError(f"occupancy grid values must be -1, 0 or 100, found {found.tolist()[:5]}")
 
 
 def remap(array: np.ndarray, old: GridGeometry, new: GridGeometry, fill: float | bool | int) -> np.ndarray:
@@ -90,14 +89,20 @@ def disk_offsets(radius_m: float, resolution_m: float) -> tuple[np.ndarray, np.n
     return out
 
 
+_NEAR_EDGE = 1e-12
+"""Relative margin within which ``sqrt(x^2 + y^2)`` (a few ulp from ``hypot``) cannot decide a comparison."""
+
+
 def disk_cells(
-    geometry: GridGeometry, xy_m: np.ndarray, radius_m: float
+    geometry: GridGeometry, xy_m: np.ndarray, radius_m: float, distances: bool = True
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Cells within ``radius_m`` of each of N points: (rows, cols, valid mask, distance), each (N, M).
 
     Distances are measured from the points themselves, not from their cells' centres; the cell containing
     a point always counts, however small the radius. Rows and cols of cells outside the grid are
-    clipped, so they are safe to index with; the mask says which to use.
+    clipped, so they are safe to index with; the mask says which to use. Without ``distances`` the
+    fourth array is empty: the mask is the same, decided with a square root (several times faster than
+    ``hypot``) and with ``hypot`` only for the cells too close to the edge for the square root to tell.
     """
     res = geometry.resolution_m
     dr, dc, _ = disk_offsets(radius_m + res, res)
@@ -107,8 +112,18 @@ def disk_cells(
     # Offsets from each point to the centres of the disk's cells, in cells.
     ox = (cols0 + 0.5 - fx)[:, None] + dc[None, :]
     oy = (rows0 + 0.5 - fy)[:, None] + dr[None, :]
-    dist = np.hypot(ox, oy) * res
-    valid = (dist <= radius_m + 1e-9) | ((dr == 0) & (dc == 0))[None, :]
+    edge = radius_m + 1e-9
+    if distances:
+        dist = np.hypot(ox, oy) * res
+        inside = dist <= edge
+    else:
+        dist = np.zeros((0, 0))
+        approx = np.sqrt(ox * ox + oy * oy) * res
+        inside = approx <= edge
+        unsure = np.abs(approx - edge) <= _NEAR_EDGE * edge
+        if unsure.any():
+            inside[unsure] = np.hypot(ox[unsure], oy[unsure]) * res <= edge
+    valid = inside | ((dr == 0) & (dc == 0))[None, :]
     rows = rows0[:, None] + dr[None, :]
     cols = cols0[:, None] + dc[None, :]
     margin = int(np.abs(dr).max(initial=0))

@@ -176,6 +176,7 @@ config:
   coordinator.detection.verify_radius_m: {default: 1.0, description: 'verifying observations must lie this close'}
   coordinator.detection.max_attempts: {default: 2, description: 'approach attempts per track; a rejected track needs s_fused >= hard to retry'}
   coordinator.detection.verification: {default: true, description: 'two-stage confirmation (thesis 5.4): after the approach, a fresh detection at the hard threshold; false: declared found on arrival, single-stage as in VLFM'}
+  coordinator.detection.max_tracks: {default: 1000, description: 'past this many tracks in a task the weakest dormant, never-approached ones are dropped (docs/concepts.md, ''Detection tracks''); the only track rule that can change a decision'}
   coordinator.behavior.approach_min_distance_m: {default: 0.5, description: 'ApproachPoseAdjustor ring, inner'}
   coordinator.behavior.approach_max_distance_m: {default: 0.8, description: 'ApproachPoseAdjustor ring, outer: the success radius (1.0 m) less the navigation goal tolerance (0.15 m) and a margin'}
   coordinator.behavior.approach_los_ignore_m: {default: 0.4, description: 'line-of-sight checks ignore this much next to an object (its own footprint)'}

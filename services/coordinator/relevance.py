@@ -102,12 +102,13 @@ class RelevanceMap:
         keep = (visible.range_m <= self.config.max_range_m) & (
             np.abs(visible.bearing_rad) <= 0.5 * math.radians(self.config.sector_fov_deg)
         )
-        rows, cols = visible.rows[keep], visible.cols[keep]
+        cells_flat = visible.rows[keep] * self._map.shape[1] + visible.cols[keep]
         weight = relevance_weight(
             visible.range_m[keep], visible.bearing_rad[keep], self.sigma_r_m, self.sigma_theta_rad
         )
-        current = self._map[rows, cols] * self._scale + self.config.increment * added_per_unit * weight
-        self._map[rows, cols] = np.minimum(current, self.config.max_value) / self._scale
+        plane = self._map.reshape(-1)  # a view: the map is allocated C-contiguous
+        current = plane[cells_flat] * self._scale + self.config.increment * added_per_unit * weight
+        plane[cells_flat] = np.minimum(current, self.config.max_value) / self._scale
         if self._scale < _RENORMALISE_BELOW:
             self._map *= self._scale
             self._scale = 1.0
@@ -123,8 +124,9 @@ class RelevanceMap:
         n = xy_m.shape[0]
         if self._map is None or self.geometry is None or n == 0:
             return np.zeros(n)
-        rows, cols, valid, _ = disk_cells(self.geometry, xy_m, self.config.query_radius_m)
-        return np.where(valid, self._map[rows, cols], 0.0).max(axis=1, initial=0.0) * self._scale
+        rows, cols, valid, _ = disk_cells(self.geometry, xy_m, self.config.query_radius_m, distances=False)
+        relevance = self._map.reshape(-1)[rows * self.geometry.cols + cols]
+        return np.where(valid, relevance, 0.0).max(axis=1, initial=0.0) * self._scale
 
     def suppressed(self, xy_m: np.ndarray, scores: np.ndarray) -> np.ndarray:
         """Which of N nodes to withhold: relevance at or above the threshold, unless exempt by their score."""

@@ -29,7 +29,7 @@ from sage.common.geometry.grid import GridGeometry
 
 from .config import ValueMapConfig
 from .grid import disk_cells, remap
-from .visibility import VisibilityCaster
+from .visibility import Caster
 
 _RENORMALISE_BELOW = 1e-3
 VLFM_MIN_CONFIDENCE = 0.25
@@ -146,7 +146,7 @@ class ValueMap:
     def update(
         self,
         occupancy: np.ndarray,
-        caster: VisibilityCaster,
+        caster: Caster,
         similarities: np.ndarray,
         x_m: float,
         y_m: float,
@@ -178,50 +178,55 @@ class ValueMap:
         in_view = (cells.range_m >= self.geometry.resolution_m) & (
             np.abs(cells.bearing_rad) <= 0.5 * self.hfov_rad
         )
-        rows, cols = cells.rows[in_view], cells.cols[in_view]
+        # flat indices into the (rows, cols) planes: one gather and one scatter per plane, no 2D indexing
+        cells_flat = cells.rows[in_view] * self.geometry.cols + cells.cols[in_view]
         if self.config.fusion == "vlfm":
             return self._update_vlfm(
-                rows, cols, vlfm_confidence(cells.bearing_rad[in_view], self.hfov_rad), scores
+                cells_flat, vlfm_confidence(cells.bearing_rad[in_view], self.hfov_rad), scores
             )
 
         decay = self._motion_gated_decay(x_m, y_m, observing)
         previous_scale = self._scale
         self._scale *= decay  # step (a) for every cell at once
         c_obs = angular_confidence(cells.bearing_rad[in_view], self.sigma_rad)
-        previous_confidence = self._confidence[rows, cols] * previous_scale
+        confidence = self._confidence.reshape(-1)
+        previous_confidence = confidence[cells_flat] * previous_scale
         update = (previous_confidence * decay + c_obs) > 0.0
-        rows, cols, c_obs, previous_confidence = (
-            rows[update],
-            cols[update],
-            c_obs[update],
-            previous_confidence[update],
-        )
+        if not update.all():
+            cells_flat, c_obs, previous_confidence = (
+                cells_flat[update],
+                c_obs[update],
+                previous_confidence[update],
+            )
         for k in range(self.n_channels):
-            value = self._value[k, rows, cols] * self._scale
-            self._value[k, rows, cols] = (
+            channel = self._value[k].reshape(-1)
+            value = channel[cells_flat] * self._scale
+            channel[cells_flat] = (
                 fused_value(value, c_obs, float(scores[k]), self.config.update_gain) / self._scale
             )
-        self._confidence[rows, cols] = fused_confidence(previous_confidence, c_obs, decay) / self._scale
+        confidence[cells_flat] = fused_confidence(previous_confidence, c_obs, decay) / self._scale
 
         if self._scale < _RENORMALISE_BELOW:
             self._value *= self._scale
             self._confidence *= self._scale
             self._scale = 1.0
-        return int(rows.size)
+        return int(cells_flat.size)
 
-    def _update_vlfm(self, rows: np.ndarray, cols: np.ndarray, c_new: np.ndarray, scores: np.ndarray) -> int:
+    def _update_vlfm(self, cells_flat: np.ndarray, c_new: np.ndarray, scores: np.ndarray) -> int:
         """VLFM's fusion of one sample into the cells in view (no decay, so the stored scale stays 1)."""
         assert self._value is not None and self._confidence is not None
-        value, confidence = vlfm_fuse(
-            self._value[:, rows, cols].astype(np.float64),
-            self._confidence[rows, cols].astype(np.float64),
+        values = self._value.reshape(self.n_channels, -1)
+        confidence = self._confidence.reshape(-1)
+        value, fused_confidence_ = vlfm_fuse(
+            values[:, cells_flat].astype(np.float64),
+            confidence[cells_flat].astype(np.float64),
             c_new,
             scores,
             self.config.vlfm_use_max_confidence,
         )
-        self._value[:, rows, cols] = value
-        self._confidence[rows, cols] = confidence
-        return int(rows.size)
+        values[:, cells_flat] = value
+        confidence[cells_flat] = fused_confidence_
+        return int(cells_flat.size)
 
     def values(self, channel: int = 0) -> np.ndarray:
         """A copy of one value channel (true, decayed values)."""
@@ -245,9 +250,11 @@ class ValueMap:
         n = xy_m.shape[0]
         if self.geometry is None or self._value is None or self._confidence is None or n == 0:
             return np.zeros(n), np.zeros(n, dtype=bool)
-        rows, cols, valid, _ = disk_cells(self.geometry, xy_m, radius_m)
-        observed = valid & (self._confidence[rows, cols] > 0.0)
-        values = np.where(observed[None], self._value[:, rows, cols], 0.0).max(axis=(0, 2)) * self._scale
+        rows, cols, valid, _ = disk_cells(self.geometry, xy_m, radius_m, distances=False)
+        flat = rows * self.geometry.cols + cols  # 1D takes: several times faster than 2D indexing
+        observed = valid & (self._confidence.reshape(-1)[flat] > 0.0)
+        channels = self._value.reshape(self.n_channels, -1)[:, flat]
+        values = np.where(observed[None], channels, 0.0).max(axis=(0, 2)) * self._scale
         return values.astype(np.float64), observed.any(axis=1)
 
     def median_score(self, xy_m: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -257,7 +264,7 @@ class ValueMap:
         n = xy_m.shape[0]
         if self.geometry is None or self._value is None or n == 0:
             return np.zeros(n), np.zeros(n, dtype=bool)
-        rows, cols, valid, _ = disk_cells(self.geometry, xy_m, radius_m)
+        rows, cols, valid, _ = disk_cells(self.geometry, xy_m, radius_m, distances=False)
         values = self._value[:, rows, cols] * self._scale
         seen = valid[None] & (values > 0.0)
         count = seen.sum(axis=2)
@@ -272,8 +279,9 @@ class ValueMap:
         n = xy_m.shape[0]
         if self.geometry is None or self._value is None or self._confidence is None or n == 0:
             return np.zeros(n)
-        rows, cols, valid, _ = disk_cells(self.geometry, xy_m, radius_m)
-        observed = valid & (self._confidence[rows, cols] > 0.0)
-        total = np.where(observed, self._value[channel, rows, cols], 0.0).sum(axis=1) * self._scale
+        rows, cols, valid, _ = disk_cells(self.geometry, xy_m, radius_m, distances=False)
+        flat = rows * self.geometry.cols + cols
+        observed = valid & (self._confidence.reshape(-1)[flat] > 0.0)
+        total = np.where(observed, self._value[channel].reshape(-1)[flat], 0.0).sum(axis=1) * self._scale
         count = observed.sum(axis=1)
         return np.where(count > 0, total / np.maximum(count, 1), 0.0)

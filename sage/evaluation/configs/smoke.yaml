@@ -11,6 +11,9 @@ workers: 2
 example_trajectories: 1
 stack:
   sim.raycast_threads: 1
+  # the raster camera (docs/simulator.md): the same outcomes as the ray caster on these seeds
+  # (docs/benchmarks.md, "Evaluation throughput"), several times less CPU per frame
+  sim.renderer: raster
 arms:
   - name: sage
     description: SAGE with the DESIGN.md section 6 defaults (beta 0.6, top-k 10, all fusion sources)

@@ -76,3 +76,50 @@ def test_confirmation_needs_a_fresh_observation_near_the_target():
     assert tracker.confirmed_near(np.array([5.0, 5.0]), 0.5, 0.8) is None  # elsewhere
     tracker.reset()
     assert not tracker.tracks
+
+
+def test_active_tracks_are_exactly_those_seen_within_the_gap_and_revive_on_a_new_observation():
+    tracker = DetectionTracker(DetectionConfig())  # max gap 1.0 s
+    rng = np.random.default_rng(0)
+    for step in range(200):
+        now = 0.1 * step
+        if rng.random() < 0.5:
+            frame = [obs(*rng.uniform(0.0, 6.0, size=2), float(rng.uniform(0.2, 0.9))) for _ in range(2)]
+            tracker.update(frame, now, passthrough, 0.6)
+        active = tracker.retire(now)
+        expected = {t.track_id for t in tracker.tracks.values() if now - t.last_seen_s <= 1.0}
+        assert {t.track_id for t in active} == expected
+    # a dormant track seen again continues: same id, its history and attempts kept
+    (old,) = [t for t in tracker.tracks.values() if t.track_id not in tracker.active][:1]
+    old.attempts = 1
+    n_before, weight = old.n_observations, old.weight
+    (again,) = tracker.update([obs(*old.xy, 0.7)], 30.0, passthrough, 0.6)
+    assert again is old and again.track_id in tracker.active
+    assert (again.n_observations, again.attempts) == (n_before + 1, 1) and again.weight > weight
+
+
+def test_fused_nodes_are_rebuilt_only_when_an_observation_changed_the_track():
+    tracker = DetectionTracker(DetectionConfig())
+    (track,) = tracker.update([obs(1.0, 1.0, 0.5)], 0.0, passthrough, 0.6)
+    first = tracker.node(track)
+    assert tracker.node(track) is first and first == track.node()
+    tracker.update([obs(1.1, 1.0, 0.8)], 0.1, passthrough, 0.6)
+    assert tracker.node(track) == track.node() and tracker.node(track).s_fused == pytest.approx(0.8)
+
+
+def test_past_max_tracks_the_weakest_dormant_never_approached_tracks_are_dropped():
+    tracker = DetectionTracker(DetectionConfig(max_tracks=4))
+    for k, confidence in enumerate((0.3, 0.9, 0.2, 0.5, 0.4)):  # five objects, 2 m apart, 2 s apart
+        tracker.update([obs(2.0 * k, 0.0, confidence)], 2.0 * k, passthrough, 0.6)
+        tracker.retire(2.0 * k)
+    # the fifth made five tracks; the weakest dormant one (0.2, id 3) went
+    assert sorted(tracker.tracks) == [1, 2, 4, 5] and tracker.dropped == 1
+    tracker.tracks[1].attempts = 1  # the tree approached it: never dropped
+    tracker.update([obs(20.0, 0.0, 0.1), obs(22.0, 0.0, 0.1)], 10.0, passthrough, 0.6)
+    # two more: the weakest dormant, never-approached ones (0.4, then 0.5) make room; the new ones are active
+    assert sorted(tracker.tracks) == [1, 2, 6, 7] and tracker.dropped == 3
+    tracker.update([obs(24.0, 0.0, 0.1)], 10.1, passthrough, 0.6)
+    # nothing left to drop but the strong dormant track 2: it goes, the approached and active ones stay
+    assert sorted(tracker.tracks) == [1, 6, 7, 8]
+    tracker.update([obs(26.0, 0.0, 0.1)], 10.2, passthrough, 0.6)
+    assert len(tracker.tracks) == 5  # only active or approached tracks are left: the bound waits
