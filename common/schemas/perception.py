@@ -56,7 +56,9 @@ NodeSource = Literal["frontier", "memory", "detection"]
 
 
 class GraphNode(Message):
-    """A semantic hypothesis ``(id, position, score, source, observed)``; detections add eq. 38's terms."""
+    """A semantic hypothesis ``(id, position, score, source, observed)``; detections add eq. 38's terms,
+    memory nodes their ``confidence``: the memory's belief that the object is still there (docs/memory.md,
+    "Revision"; 1 with revision off, None for other sources)."""
 
     SCHEMA = "sage.GraphNode"
     id: int = Field(ge=0)
@@ -70,6 +72,7 @@ class GraphNode(Message):
     s_map: float | None = Field(default=None, ge=0.0, le=1.0)
     s_mem: float | None = Field(default=None, ge=0.0, le=1.0)
     s_fused: float | None = Field(default=None, ge=0.0, le=1.0)
+    confidence: float | None = Field(default=None, ge=0.0, le=1.0)
 
 
 @register

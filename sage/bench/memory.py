@@ -6,7 +6,11 @@ figure (Open3D's integration may use several threads, which CPU time adds up).
 * **integrate**: ``MemoryCore.integrate`` (TSDF fusion, sim segments, association, label votes) per
   keyframe of a generated home, seen from random navigable poses, at 320x240 and 640x480, at the
   simulator's default voxel (0.05 m) and the thesis's (10/512 m). Median milliseconds and keyframes
-  per second. The keyframe gate is opened so that every frame is integrated.
+  per second. The keyframe gate is opened so that every frame is integrated. ``--revision`` picks the
+  runs with negative evidence off (``integrate_*``), on (``integrate_*_revision``: the regions missed
+  and removed) or both; with both, two memories take the same frames in turn, and
+  ``revision_cpu_ms_paired_median`` is the median per-frame difference of their CPU times, the
+  revision's own cost per keyframe.
 * **query**: ``MemoryCore.query_embedding`` latency with 10k, 50k and 200k allocated blocks at the
   thesis resolution. The maps are synthesised: blocks tile a floor, each block holds one labelled
   surface layer (64 voxels), and regions are 4 x 4-block objects with embeddings drawn around a few
@@ -135,6 +139,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="memory embedding backend; a real one runs its real model shapes with random weights on the "
         "CPU and times segment + embed + integrate per keyframe (default: sim, the whole benchmark)",
     )
+    parser.add_argument(
+        "--revision",
+        choices=("off", "on", "both"),
+        default="both",
+        help="integration timings with negative evidence (memory revision.enabled) off, on or both "
+        "(default: both, on the same frames)",
+    )
 
 
 def _median_ms(samples: list[float]) -> float:
@@ -149,7 +160,11 @@ def _rss_bytes() -> int:
     return 0
 
 
-def _integrate(scene_seed: int, width: int, height: int, voxel_size_m: float, frames: int) -> dict[str, Any]:
+def _integrate(
+    scene_seed: int, width: int, height: int, voxel_size_m: float, frames: int, revisions: tuple[bool, ...]
+) -> dict[bool, dict[str, Any]]:
+    """One memory per revision setting, fed the same frames in turn (so drift and load hit them alike);
+    with both settings, the revision's own cost is the median per-frame difference of CPU time."""
     from sage.common.text_encoder import shared_text_encoder
     from sage.scenes.generator import generate_scene
     from sage.services.sim.config import CameraConfig, SimConfig
@@ -159,32 +174,49 @@ def _integrate(scene_seed: int, width: int, height: int, voxel_size_m: float, fr
         generate_scene(scene_seed), SimConfig(camera=CameraConfig(width_px=width, height_px=height)), seed=1
     )
     text = shared_text_encoder()
-    config = MemoryConfig.model_validate(
-        {
-            "tsdf": {"voxel_size_m": voxel_size_m, "block_count": 100_000},
-            "keyframe": {"translation_m": 0.0, "rotation_deg": 0.0},
-        }
-    )
-    core = MemoryCore(config, MEMORY_BACKENDS.build(config, text))
+    cores = {}
+    for revision in revisions:
+        config = MemoryConfig.model_validate(
+            {
+                "tsdf": {"voxel_size_m": voxel_size_m, "block_count": 100_000},
+                "keyframe": {"translation_m": 0.0, "rotation_deg": 0.0},
+                "revision": {"enabled": revision},
+            }
+        )
+        cores[revision] = MemoryCore(config, MEMORY_BACKENDS.build(config, text))
     observations = []
     for _ in range(frames + 1):
         sim.reset()
         observations.append(sim.render_rgbd())
     warm = observations[0]  # the first frame pays for embedding the categories
-    core.integrate(warm.rgb, warm.depth, warm.K, warm.T_map_cam, 0.0, warm.truth())
-    wall, cpu = [], []
+    for core in cores.values():
+        core.integrate(warm.rgb, warm.depth, warm.K, warm.T_map_cam, 0.0, warm.truth())
+    wall: dict[bool, list[float]] = {r: [] for r in revisions}
+    cpu: dict[bool, list[float]] = {r: [] for r in revisions}
+    missed = removed = 0
     for i, obs in enumerate(observations[1:], start=1):
-        start, start_cpu = time.perf_counter(), time.process_time()
-        core.integrate(obs.rgb, obs.depth, obs.K, obs.T_map_cam, float(i), obs.truth())
-        wall.append(time.perf_counter() - start)
-        cpu.append(time.process_time() - start_cpu)
-    ms = _median_ms(wall)
-    return {
-        "median_ms": ms,
-        "median_cpu_ms": _median_ms(cpu),
-        "keyframes_per_s": round(1000.0 / ms, 1),
-        "blocks": core.stats().blocks_used,
-    }
+        for revision, core in cores.items():
+            start, start_cpu = time.perf_counter(), time.process_time()
+            result = core.integrate(obs.rgb, obs.depth, obs.K, obs.T_map_cam, float(i), obs.truth())
+            wall[revision].append(time.perf_counter() - start)
+            cpu[revision].append(time.process_time() - start_cpu)
+            missed, removed = missed + result.regions_missed, removed + result.regions_removed
+    out = {}
+    for revision, core in cores.items():
+        ms = _median_ms(wall[revision])
+        out[revision] = {
+            "median_ms": ms,
+            "median_cpu_ms": _median_ms(cpu[revision]),
+            "keyframes_per_s": round(1000.0 / ms, 1),
+            "blocks": core.stats().blocks_used,
+            "regions": core.stats().regions,
+        }
+    if True in cores:
+        out[True] |= {"regions_missed": missed, "regions_removed": removed}
+    if len(cores) == 2:
+        extra = [on - off for on, off in zip(cpu[True], cpu[False], strict=True)]
+        out[True]["revision_cpu_ms_paired_median"] = _median_ms(extra)
+    return out
 
 
 def _compression(scene_seed: int, width: int, height: int, frames: int) -> dict[str, Any]:
@@ -406,11 +438,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.backend != "sim":
         return _run_real_backend(args, machine)
     results: dict[str, Any] = {"machine": machine}
+    revisions = {"off": (False,), "on": (True,), "both": (False, True)}[args.revision]
     for voxel, label in ((0.05, "voxel_0.05m"), (THESIS_VOXEL_SIZE_M, "voxel_thesis")):
         for width, height in ((320, 240), (640, 480)):
-            results[f"integrate_{width}x{height}_{label}"] = _integrate(
-                args.scene_seed, width, height, voxel, args.frames
-            )
+            runs = _integrate(args.scene_seed, width, height, voxel, args.frames, revisions)
+            for revision, figures in runs.items():
+                results[f"integrate_{width}x{height}_{label}" + ("_revision" if revision else "")] = figures
     for width, height in ((320, 240), (640, 480)):
         results[f"compression_{width}x{height}"] = _compression(args.scene_seed, width, height, args.frames)
     for blocks in args.blocks:

@@ -48,7 +48,9 @@ def run_query(args: argparse.Namespace) -> int:
         print(f"{len(reply.nodes)} nodes for {args.prompt!r} ({reply.latency_s * 1000:.0f} ms):")
         for node in reply.nodes:
             x, y, z = node.position
+            belief = "" if node.confidence is None else f", confidence {node.confidence:.2f}"
             print(
                 f"  #{node.id}: ({x:.2f}, {y:.2f}, {z:.2f}) m, score {node.score:.3f}, {node.n_points} points"
+                + belief
             )
     return ExitCode.OK if reply.nodes else ExitCode.NOT_FOUND

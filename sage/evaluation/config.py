@@ -22,6 +22,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from sage.common.config import ConfigError, StrictModel, describe_errors, read_yaml_mapping
 from sage.runner import STEP_S
+from sage.services.sim.home_changes import HomeChangeConfig
 from sage.stack import StackConfig
 
 SPLITS: dict[str, tuple[int, ...]] = {
@@ -124,6 +125,11 @@ class EvalConfig(StrictModel):
     target_categories: dict[str, list[str]] = Field(
         default_factory=dict,
         description="explicit phrase -> categories mappings; other phrases are mapped by text embedding",
+    )
+    home_changes: HomeChangeConfig = Field(
+        default_factory=HomeChangeConfig,
+        description="objects moved, removed or added before each query after the first (a changing home; "
+        "sage.services.sim.home_changes); the default is a static home",
     )
 
     @field_validator("stack")

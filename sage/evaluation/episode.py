@@ -15,10 +15,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from sage.common.scene import Scene
 from sage.runner import SyncRunner
 from sage.scenes.generator import generate_scene
 from sage.services.sim.core import SimCore
+from sage.services.sim.home_changes import HomeChangeConfig, apply_home_changes
 from sage.stack import StackConfig, build_cores
 
 from .config import ArmConfig
@@ -26,6 +29,7 @@ from .episodes import EpisodeSpec
 from .judge import QueryJudgement, judge, judge_run
 from .oracle import PolicyRun, run_oracle_query
 from .probes import DetectionProbe, StageClock, commit_rule, install_probes, track_json
+from .stale import stale_fields
 from .targets import TargetMapping
 
 TIMING_FIELDS = ("wall_s", "cpu_s", "stages")
@@ -50,9 +54,52 @@ class EpisodeTask:
     """Query indexes already recorded: they run again (memory carries over) but are not emitted."""
     targets: dict[str, TargetMapping] = field(default_factory=dict)
     """The categories each open-vocabulary query names; a query not here is a category name."""
+    home_changes: HomeChangeConfig = field(default_factory=HomeChangeConfig)
+    """Objects moved, removed or added before each query after the first (a changing home)."""
 
     def target(self, query: str) -> str | TargetMapping:
         return self.targets.get(query, query)
+
+    def categories(self, queries: tuple[str, ...] | list[str]) -> set[str]:
+        """The categories ``queries`` name."""
+        found: set[str] = set()
+        for query in queries:
+            target = self.target(query)
+            found |= {target} if isinstance(target, str) else set(target.categories)
+        return found
+
+    def change_home(self, sim: SimCore, index: int, rng: np.random.Generator) -> dict[str, Any]:
+        """Before query ``index``: the configured changes (none before the first), as the record field
+        ``home_changes`` (no field at all in a static home, so its records are what they were).
+
+        Moves prefer the categories of this and later queries; no query's last target is removed."""
+        if not self.home_changes.enabled:
+            return {}
+        if index == 0:
+            return {"home_changes": []}
+        queries = self.spec.queries
+        focus, keep = self.categories(queries[index:]), self.categories(queries)
+        changes = apply_home_changes(sim, self.home_changes, rng, focus, keep)
+        return {"home_changes": [c.to_json() for c in changes]}
+
+    def stale(
+        self,
+        changes: dict[str, Any],
+        history: list[dict[str, Any]],
+        query: str,
+        sim: SimCore,
+        trajectory: list[tuple[float, float, float]],
+    ) -> dict[str, Any]:
+        """The query's changing-home fields: its ``home_changes`` and, against the episode's ``history``
+        of changes (extended here), how stale the memory of its target was (:mod:`.stale`)."""
+        if not changes:
+            return {}
+        history.extend(changes["home_changes"])
+        return changes | stale_fields(history, self.categories([query]), sim, trajectory, self.step_s)
+
+    def change_rng(self) -> np.random.Generator:
+        """The episode's stream of home changes: the same for every arm of a (scene, start) pair."""
+        return np.random.default_rng([self.home_changes.seed, self.spec.scene_seed, self.spec.start_index])
 
     def to_json(self) -> str:
         return json.dumps(
@@ -69,6 +116,7 @@ class EpisodeTask:
                 "time_limit_s": self.time_limit_s,
                 "skip": sorted(self.skip),
                 "targets": [m.to_json() for m in self.targets.values()],
+                "home_changes": self.home_changes.model_dump(mode="json"),
             }
         )
 
@@ -89,6 +137,7 @@ class EpisodeTask:
                 m["phrase"]: TargetMapping(m["phrase"], tuple(m["categories"]), m["method"], m["detail"])
                 for m in data.get("targets", [])
             },
+            home_changes=HomeChangeConfig.model_validate(data.get("home_changes", {})),
         )
 
 
@@ -102,12 +151,20 @@ def run_episode(task: EpisodeTask, emit: Emit) -> None:
 
 
 def _run_oracle(task: EpisodeTask, sim: SimCore, emit: Emit) -> None:
+    changes_rng, history = task.change_rng(), list[dict[str, Any]]()
     for index, category in enumerate(task.spec.queries):
+        changes = task.change_home(sim, index, changes_rng)
         wall, cpu = time.perf_counter(), time.process_time()
         run = run_oracle_query(sim, task.target(category), task.time_limit_s, task.step_s)
+        changes = task.stale(changes, history, category, sim, run.trajectory)
         verdict = judge_policy_run(sim, task.target(category), run)
         if index not in task.skip:
-            extra = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu, "stages": {}}
+            extra = {
+                "wall_s": time.perf_counter() - wall,
+                "cpu_s": time.process_time() - cpu,
+                "stages": {},
+                **changes,
+            }
             emit(_record(task, index, verdict, run.start_pose, run.final_pose, run.trajectory, extra))
 
 
@@ -119,11 +176,14 @@ def _run_sage(task: EpisodeTask, scene: Scene, emit: Emit) -> None:
     install_probes(cores, clock, detections)
     categories = {o.id: o.category for o in scene.objects}
     runner = SyncRunner(cores, task.step_s)
+    changes_rng, history = task.change_rng(), list[dict[str, Any]]()
     for index, category in enumerate(task.spec.queries):
+        changes = task.change_home(cores.sim, index, changes_rng)
         clock.reset()
         detections.start(cores.sim.time_s)
         wall, cpu = time.perf_counter(), time.process_time()
         run = runner.run_query(category, time_limit_s=task.time_limit_s)
+        changes = task.stale(changes, history, category, cores.sim, run.trajectory)
         verdict = judge_run(run, task.target(category), cores.sim)
         if index in task.skip:
             continue
@@ -142,6 +202,7 @@ def _run_sage(task: EpisodeTask, scene: Scene, emit: Emit) -> None:
                 "regions": stats.regions,
                 "keyframes_integrated": stats.keyframes_integrated,
             },
+            **changes,
         }
         emit(_record(task, index, verdict, run.start_pose, run.final_pose, run.trajectory, extra))
 

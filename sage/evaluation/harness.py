@@ -209,6 +209,7 @@ def run_evaluation(
             time_limit_s=config.time_limit_s,
             skip=frozenset(i for i, k in enumerate(e.query_keys()) if k in done),
             targets={q: mappings[q] for q in e.queries if q in mappings},
+            home_changes=config.home_changes,
         )
         for e in todo
     ]

@@ -53,6 +53,7 @@ from .metrics import (
 from .paths import any_angle_path
 from .report_paired import paired_section
 from .results import ResultStore, finite_json, read_run_json
+from .stale import changing_homes_section
 from .success_region import success_region
 
 REPORT_FILE = "report.md"
@@ -92,6 +93,8 @@ def write_report(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict
     lines += paired_lines
     lines += _sweeps(config, summaries, out)
     lines += _failures(summaries, out)
+    changing_lines, changing = changing_homes_section(arms)
+    lines += changing_lines
     detection = _detection(perceiving, out) if perceiving else {}
     lines += detection.pop("lines", [])
     lines += _latency(perceiving, info)
@@ -104,6 +107,7 @@ def write_report(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict
         "reference_arm": paired["reference"],
         "detection": detection,
         "latency": stage_latency(records),
+        **({"changing_homes": changing} if changing else {}),
     }
     return path, finite_json(summary)
 

@@ -145,12 +145,14 @@ def machine_info() -> dict[str, Any]:
 def config_digest(config: EvalConfig) -> str:
     """SHA-256 of the config without ``workers``: a resumed run must use the same episodes and arms.
 
-    Open-vocabulary fields left empty are left out, so configs written before they existed keep
-    their digest (and their runs can resume)."""
+    Open-vocabulary fields left empty and a static home (no ``home_changes``) are left out, so
+    configs written before they existed keep their digest (and their runs can resume)."""
     data = config.model_dump(mode="json", exclude={"workers"})
     for key in ("targets", "target_categories"):
         if not data[key]:
             del data[key]
+    if not config.home_changes.enabled:
+        del data["home_changes"]
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 

@@ -47,18 +47,33 @@ class SearchNode:
     s_map: float | None = None
     s_mem: float | None = None
     s_fused: float | None = None
+    confidence: float = 1.0
+    """Memory nodes: the memory's belief that the object is still there (docs/memory.md, "Revision");
+    fusion and relevance weigh a memory node by ``score * confidence``."""
 
     @property
     def xy(self) -> tuple[float, float]:
         return (self.position[0], self.position[1])
 
 
-def memory_node(node_id: int, position: Sequence[float] | np.ndarray, score: float) -> SearchNode:
+def memory_node(
+    node_id: int, position: Sequence[float] | np.ndarray, score: float, confidence: float = 1.0
+) -> SearchNode:
     """A validated memory node as the memory answers it; ``observed`` is filled in by the world later."""
     what = f"memory node {node_id}"
     return SearchNode(
-        int(node_id), finite_position(position, what), unit_score(score, f"{what} score"), "memory", False
+        int(node_id),
+        finite_position(position, what),
+        unit_score(score, f"{what} score"),
+        "memory",
+        False,
+        confidence=unit_score(confidence, f"{what} confidence"),
     )
+
+
+def believed_scores(nodes: Sequence[SearchNode]) -> np.ndarray:
+    """(N,) memory node scores weighed by the memory's belief in them: ``score * confidence``."""
+    return np.array([n.score * n.confidence for n in nodes], dtype=np.float64)
 
 
 def positions_xy(nodes: Sequence[SearchNode]) -> np.ndarray:

@@ -115,4 +115,7 @@ def detections_from_wire(msg: NodeArray) -> list[DetectionObservation]:
 
 def memory_nodes_from_wire(reply: MemoryReply) -> list[SearchNode]:
     """The nodes of a ``memory/query`` reply."""
-    return [memory_node(n.id, n.position, n.score) for n in reply.nodes]
+    return [
+        memory_node(n.id, n.position, n.score, 1.0 if n.confidence is None else n.confidence)
+        for n in reply.nodes
+    ]

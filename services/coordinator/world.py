@@ -40,12 +40,12 @@ from .fusion import (
 )
 from .geodesic import PathDistance
 from .grid import Box, mask_box, pad_box, segment_clear, union_boxes, validate_occupancy
-from .nodes import SearchNode, positions_xy
+from .nodes import SearchNode, believed_scores, positions_xy
 from .observations import DetectionObservation
 from .obstacles import ObstacleField
 from .relevance import RelevanceMap
 from .value_map import ValueMap
-from .visibility import VisibilityCaster
+from .visibility import SharedVisibility
 
 log = logging.getLogger(__name__)
 
@@ -82,7 +82,7 @@ class SearchWorld:
         self.candidates: list[SearchNode] = []
         self.detection_nodes: list[SearchNode] = []
         self._suppressed_tracks: set[int] = set()
-        self._casters: dict[tuple[float, float], VisibilityCaster] = {}
+        self._visibility: SharedVisibility | None = None
         self._frontier_dirty: Box | None = None
         self._occupancy_version = 0
         self._path_distance = PathDistance()
@@ -118,7 +118,10 @@ class SearchWorld:
             self.frontier_tracker.set_geometry(geometry)
             changed: Box | None = (0, geometry.rows - 1, 0, geometry.cols - 1)
         else:
-            changed = union_boxes(mask_box(self.occupancy != occupancy), changed_obstacles)
+            moved_cells = mask_box(self.occupancy != occupancy)
+            if moved_cells is None:  # the same grid again: keep the array, so casts made on it are reused
+                occupancy = self.occupancy
+            changed = union_boxes(moved_cells, changed_obstacles)
         self._frontier_dirty = union_boxes(self._frontier_dirty, changed)
         self.exploration.set_geometry(geometry)
         self.value_map.set_geometry(geometry)
@@ -140,8 +143,7 @@ class SearchWorld:
         """Algorithm 4 for one similarity sample; False when there is no SLAM grid to project onto yet."""
         if self.occupancy is None or self.geometry is None:
             return False
-        caster = self.caster(self.config.value_map.max_range_m)
-        self.value_map.update(self.occupancy, caster, values, x_m, y_m, yaw_rad, observing)
+        self.value_map.update(self.occupancy, self.visibility(), values, x_m, y_m, yaw_rad, observing)
         return True
 
     def add_detections(
@@ -161,7 +163,7 @@ class SearchWorld:
         fusion = self.config.fusion
         s_map = np.clip(self.value_map.mean_value(xy, fusion.r_value_m, channel=0), 0.0, 1.0)
         mem_xy = positions_xy(self.memory_nodes)
-        mem_scores = np.array([n.score for n in self.memory_nodes], dtype=np.float64)
+        mem_scores = believed_scores(self.memory_nodes)
         s_mem = memory_support(xy, mem_xy, mem_scores, fusion.sigma_mem_m, fusion.memory_cutoff_sigmas)
         weights = source_weights(fusion, self.alive)
         s_fused = noisy_or(np.stack([s_det, s_map, s_mem], axis=1), weights)
@@ -173,7 +175,7 @@ class SearchWorld:
         """Run the per-tick pipeline (module docstring, steps 1 to 6)."""
         if self.occupancy is None or self.geometry is None or self.pose is None:
             return
-        self.exploration.cast_pending(self.occupancy, self.caster(self.config.exploration_map.max_range_m))
+        self.exploration.cast_pending(self.occupancy, self.visibility())
         self._update_relevance(now_s)
         dirty = union_boxes(self.exploration.take_changed(), self._frontier_dirty)
         self._frontier_dirty = None
@@ -190,7 +192,7 @@ class SearchWorld:
         max_range = max(c.max_range_m for c in configs)
         hfov = math.radians(max(c.sector_fov_deg for c in configs))
         x, y, yaw = self.pose
-        visible = self.caster(max_range).cast(self.occupancy, self.geometry, x, y, yaw, hfov, max_range)
+        visible = self.visibility().cast(self.occupancy, self.geometry, x, y, yaw, hfov, max_range)
         for name, rmap in self.relevance.items():
             rmap.update(visible, steps[name])
 
@@ -239,7 +241,7 @@ class SearchWorld:
         m_xy = positions_xy(self.memory_nodes)
         _, m_observed = self.value_map.max_score(m_xy, self.config.frontiers.value_query_radius_m)
         self.memory_view = [
-            SearchNode(n.node_id, n.position, n.score, "memory", bool(o))
+            SearchNode(n.node_id, n.position, n.score, "memory", bool(o), confidence=n.confidence)
             for n, o in zip(self.memory_nodes, m_observed, strict=True)
         ]
         return m_xy
@@ -301,11 +303,11 @@ class SearchWorld:
         """Relevance filtering and blacklist of memory nodes, then eq. 32 (1 - beta); none while it is gone."""
         if not (self.alive["memory"] and self.memory_view):
             return []
-        m_scores = np.array([n.score for n in self.memory_view])
+        m_scores = believed_scores(self.memory_view)
         keep_m = ~self.relevance["memory"].suppressed(m_xy, m_scores) & ~self._blacklisted(m_xy)
         m_fused = memory_scores(m_scores, self.config.fusion.beta)
         return [
-            SearchNode(n.node_id, n.position, float(s), "memory", n.observed)
+            SearchNode(n.node_id, n.position, float(s), "memory", n.observed, confidence=n.confidence)
             for n, s, k in zip(self.memory_view, m_fused, keep_m, strict=True)
             if k
         ]
@@ -313,14 +315,10 @@ class SearchWorld:
     def _filter_detections(self, now_s: float) -> None:
         """Relevance filtering of detection tracks (section 3.5) into the unsuppressed detection nodes.
 
-        Only tracks seen within max_gap_s can become candidates, so only theirs is re-checked; the others
-        keep their last verdict (it only matters for status and pictures).
+        Only tracks seen within max_gap_s (the tracker's active ones) can become candidates, so only theirs
+        is re-checked; the others keep their last verdict (it only matters for status and pictures).
         """
-        recent = [
-            t
-            for t in self.detections.tracks.values()
-            if now_s - t.last_seen_s <= self.config.detection.max_gap_s
-        ]
+        recent = self.detections.retire(now_s)
         d_xy = np.array([t.xy for t in recent]).reshape(-1, 2)
         d_suppressed = self.relevance["detection"].suppressed(d_xy, np.array([t.s_det for t in recent]))
         for track, suppressed in zip(recent, d_suppressed, strict=True):
@@ -329,7 +327,9 @@ class SearchWorld:
             else:
                 self._suppressed_tracks.discard(track.track_id)
         self.detection_nodes = [
-            t.node() for t in self.detections.tracks.values() if t.track_id not in self._suppressed_tracks
+            self.detections.node(t)
+            for t in self.detections.tracks.values()
+            if t.track_id not in self._suppressed_tracks
         ]
 
     # ----------------------------------------------------------------------------------------- queries
@@ -348,7 +348,8 @@ class SearchWorld:
     def detection_candidate(self, now_s: float, hard_threshold: float) -> DetectionTrack | None:
         """The best sustained, unsuppressed track that may be approached, if any."""
         best = None
-        for track in self.detections.tracks.values():
+        # only active tracks can be sustained; in id order, as all tracks were, so ties go the same way
+        for track in sorted(self.detections.retire(now_s), key=lambda t: t.track_id):
             if track.track_id in self._suppressed_tracks or not self.detections.is_sustained(track, now_s):
                 continue
             if not self.detections.may_attempt(track, hard_threshold):
@@ -423,10 +424,21 @@ class SearchWorld:
         """The exploration map as an int8 grid, or None before the first SLAM grid."""
         return None if self.occupancy is None else self.exploration.grid(self.occupancy)
 
-    def caster(self, max_range_m: float) -> VisibilityCaster:
-        """The ray caster for the current resolution and a range (built once, its tables are reused)."""
+    def visibility(self) -> SharedVisibility:
+        """The one visibility cast per pose shared by the value, exploration and relevance maps: the longest
+        range and widest field of view of them all, each map taking its own part (built once per grid
+        resolution, its tables are reused)."""
         assert self.geometry is not None
-        key = (self.geometry.resolution_m, max_range_m)
-        if key not in self._casters:
-            self._casters[key] = VisibilityCaster(*key)
-        return self._casters[key]
+        if self._visibility is None or self._visibility.resolution_m != self.geometry.resolution_m:
+            cfg = self.config
+            relevance = (cfg.relevance.exploration, cfg.relevance.memory, cfg.relevance.detection)
+            self._visibility = SharedVisibility(
+                self.geometry.resolution_m,
+                max(
+                    cfg.value_map.max_range_m,
+                    cfg.exploration_map.max_range_m,
+                    *(r.max_range_m for r in relevance),
+                ),
+                math.radians(max(cfg.camera.hfov_deg, *(r.sector_fov_deg for r in relevance))),
+            )
+        return self._visibility

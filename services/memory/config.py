@@ -167,6 +167,69 @@ class RetrievalConfig(StrictModel):
         return self
 
 
+class RevisionConfig(StrictModel):
+    """Negative evidence: a region in view that the keyframe's segments no longer match loses belief.
+
+    Each region holds a bounded log-odds that it is still where the map has it. A keyframe in which a
+    region is visible (at least ``min_visible_voxels`` of its labelled voxels project into the image
+    within ``max_range_m`` and are not behind the observed surface by more than
+    ``occlusion_margin_voxels``) adds ``hit_log_odds`` when a segment of the keyframe is associated
+    with it or matches it in place, and subtracts ``miss_log_odds`` otherwise. Regions at or below
+    ``return_floor_log_odds`` are not returned by queries; at or below ``remove_floor_log_odds`` their
+    voxel labels are erased. Off by default: the published experiments (E1, E4) ran without it, and
+    E6 is the experiment that decides whether it helps.
+    """
+
+    enabled: bool = Field(default=False, description="revise region beliefs from negative evidence")
+    initial_log_odds: float = Field(
+        default=2.0, ge=-20.0, le=20.0, description="belief of a new region (2: confidence 0.88)"
+    )
+    hit_log_odds: float = Field(
+        default=1.0, ge=0.0, le=20.0, description="gain per keyframe in which the region is seen and matched"
+    )
+    miss_log_odds: float = Field(
+        default=1.0,
+        gt=0.0,
+        le=20.0,
+        description="decay per keyframe in which the region is in view, unmatched",
+    )
+    max_log_odds: float = Field(
+        default=4.0, ge=-20.0, le=20.0, description="upper bound of the belief (4: confidence 0.98)"
+    )
+    return_floor_log_odds: float = Field(
+        default=0.0,
+        ge=-20.0,
+        le=20.0,
+        description="regions at or below this are not returned (0: confidence 0.5)",
+    )
+    remove_floor_log_odds: float = Field(
+        default=-2.0, ge=-20.0, le=20.0, description="regions at or below this lose their voxel labels"
+    )
+    min_visible_voxels: int = Field(
+        default=20, ge=1, le=100_000, description="labelled voxels in view that make a region visible"
+    )
+    max_range_m: float = Field(
+        default=4.0, gt=0.0, le=100.0, description="farther voxels give no evidence (segments get unreliable)"
+    )
+    occlusion_margin_voxels: float = Field(
+        default=2.0,
+        ge=0.0,
+        le=32.0,
+        description="a voxel this far (in voxels) behind the observed surface is occluded, not evidence",
+    )
+
+    @model_validator(mode="after")
+    def _ordered(self) -> RevisionConfig:
+        floors = (self.remove_floor_log_odds, self.return_floor_log_odds, self.initial_log_odds)
+        if not floors[0] < floors[1] < floors[2] <= self.max_log_odds:
+            raise ValueError(
+                "revision needs remove_floor_log_odds < return_floor_log_odds < initial_log_odds <= max_log_odds, "
+                f"got {self.remove_floor_log_odds}, {self.return_floor_log_odds}, {self.initial_log_odds}, "
+                f"{self.max_log_odds}"
+            )
+        return self
+
+
 class SnapshotConfig(StrictModel):
     """Automatic snapshots on disk, so that memory survives restarts."""
 
@@ -250,6 +313,7 @@ class MemoryConfig(ServiceSettings):
     keyframe: KeyframeConfig = Field(default_factory=KeyframeConfig)
     semantics: SemanticsConfig = Field(default_factory=SemanticsConfig)
     retrieval: RetrievalConfig = Field(default_factory=RetrievalConfig)
+    revision: RevisionConfig = Field(default_factory=RevisionConfig)
     snapshot: SnapshotConfig = Field(default_factory=SnapshotConfig)
     sim: SimEmbeddingConfig = Field(default_factory=SimEmbeddingConfig)
     fastsam_clip: FastsamClipConfig = Field(default_factory=FastsamClipConfig)

@@ -10,7 +10,9 @@ Integration of a keyframe (:meth:`MemoryCore.integrate`):
 5. segments are associated with the rendered regions by IoU and embedding similarity through a linear
    assignment; matched regions fuse the segment's embedding, the others become new regions
    (:mod:`.association`, :mod:`.regions`);
-6. every pixel's voxel takes the region of its segment by a confidence-weighted winner-take-all vote.
+6. every pixel's voxel takes the region of its segment by a confidence-weighted winner-take-all vote;
+7. with ``revision.enabled``, regions in view that no segment matched lose belief, matched ones gain it
+   (negative evidence, :mod:`.revision`); regions that lost it all have their labels erased.
 
 Step 4 reads labels at the surface the keyframe observes instead of ray casting the TSDF: after step 3
 that surface is the TSDF's zero crossing seen from this pose, so both render the same voxels where the
@@ -24,8 +26,9 @@ labelled voxels of the top-k regions through a (block, region) index (it reads o
 those regions), scores each point by its region's similarity mapped to [0, 1], groups the regions by
 embedding similarity (the thesis's instance-aware grouping) and turns each group's points into graph
 nodes (:mod:`.clustering`, thesis eq. 16 to 20). A labelled voxel is the voxel nearest to
-an observed surface point, so its centre lies within half a voxel diagonal of the surface; labels are
-not re-checked against the TSDF (as in OpenFusion, the world is taken to be static).
+an observed surface point, so its centre lies within half a voxel diagonal of the surface. Without
+revision the world is taken to be static, as in OpenFusion; with it, regions whose belief fell to the
+return floor are not retrieved, and each node carries the mean confidence of its points' regions.
 
 The core does no I/O except in :meth:`save`, :meth:`load`, :meth:`maybe_snapshot`, :meth:`save_next`
 and :meth:`restore_latest`, which read and write snapshot files (:mod:`.snapshot`); the adapter does
@@ -55,7 +58,8 @@ from sage.services.memory.inputs import check_segments, normalised_query, valida
 from sage.services.memory.keyframes import KeyframeGate
 from sage.services.memory.regions import RegionDictionary
 from sage.services.memory.results import IntegrateResult, MemoryNode, MemoryStats, QueryResult
-from sage.services.memory.semantics import SemanticSlots, winner_take_all
+from sage.services.memory.revision import RegionBelief, observe
+from sage.services.memory.semantics import SemanticSlots, majority_per_voxel, winner_take_all
 from sage.services.memory.snapshot import (
     MemoryState,
     SnapshotInfo,
@@ -83,6 +87,7 @@ class MemoryCore:
             self._volume.capacity, self._volume.voxels_per_block, config.semantics.slots_per_block
         )
         self._regions = RegionDictionary(int(embedder.embedding_dim))
+        self._belief = RegionBelief(config.revision)
         self._keyframes = KeyframeGate(config.keyframe.translation_m, config.keyframe.rotation_deg)
         self._counters = dict.fromkeys(_COUNTERS, 0)
         self._stamp_s = 0.0
@@ -130,7 +135,27 @@ class MemoryCore:
         check_segments(segments, depth_m.shape, self._regions.dim)
         volume = self._volume.integrate(depth_m, K, rigid_inverse(T_map_cam))
         self._counters["blocks_dropped"] += volume.blocks_dropped
-        new_regions, fused_regions = self._update_semantics(depth_m, K, T_map_cam, segments)
+        revision = self._config.revision
+        evidence = None
+        if revision.enabled:  # judged on the labels the map held before this keyframe
+            evidence = observe(
+                self._volume,
+                self._slots,
+                self._regions.embeddings,
+                depth_m,
+                K,
+                T_map_cam,
+                segments,
+                revision,
+                self._config.tsdf.depth_min_m,
+                self._config.semantics.min_similarity,
+            )
+        new_regions, fused = self._update_semantics(depth_m, K, T_map_cam, segments)
+        missed = removed = 0
+        if evidence is not None:
+            outcome = self._belief.revise(evidence, fused)
+            self._slots.erase_regions(outcome.removed)
+            missed, removed = outcome.misses, len(outcome.removed)
         self._keyframes.add(T_map_cam)
         self._counters["keyframes_integrated"] += 1
         self._changed_since_snapshot = True
@@ -142,10 +167,12 @@ class MemoryCore:
             True,
             reason,
             new_regions=new_regions,
-            fused_regions=fused_regions,
+            fused_regions=len(fused),
             blocks_used=self._volume.blocks_used,
             blocks_new=volume.blocks_new,
             blocks_dropped=volume.blocks_dropped,
+            regions_missed=missed,
+            regions_removed=removed,
         )
 
     def _update_semantics(
@@ -154,8 +181,8 @@ class MemoryCore:
         K: np.ndarray,
         T_map_cam: np.ndarray,
         segments: SegmentSet,
-    ) -> tuple[int, int]:
-        """Steps 4 to 6 of the module docstring; returns (new regions, fused regions)."""
+    ) -> tuple[int, np.ndarray]:
+        """Steps 4 to 6 of the module docstring; returns (new regions, ids of the fused regions)."""
         rows, cols = np.nonzero(depth_m > 0.0)
         points = camera_to_map(backproject(cols, rows, depth_m[rows, cols], K), T_map_cam)
         buf, local, located = self._volume.locate(points)
@@ -167,7 +194,7 @@ class MemoryCore:
         segment = segments.segment_ids[rows, cols]
         n = segments.count
         if n == 0:
-            return 0, 0
+            return 0, np.zeros(0, np.int32)
 
         stride = self._config.semantics.association_stride_px
         sampled = (rows % stride == 0) & (cols % stride == 0)
@@ -182,6 +209,7 @@ class MemoryCore:
         visible = np.bincount(segment, minlength=n + 1)[1:] > 0
         new = visible & (region_of_segment == 0)
         region_of_segment[new] = self._regions.add(segments.embeddings[new], segments.confidences[new])
+        self._belief.add(int(new.sum()))
         fused = visible & ~new
         self._regions.fuse(region_of_segment[fused], segments.embeddings[fused], segments.confidences[fused])
 
@@ -189,13 +217,13 @@ class MemoryCore:
         voxel = block_row[observed] * self._volume.voxels_per_block + local[observed]
         region = region_of_segment[segment[observed] - 1]
         region_conf = segments.confidences[segment[observed] - 1]
-        voxel, region, region_conf = _majority_per_voxel(voxel, region, region_conf)
+        voxel, region, region_conf = majority_per_voxel(voxel, region, region_conf)
         flat_labels, flat_conf = labels.reshape(-1), confidence.reshape(-1)
         flat_labels[voxel], flat_conf[voxel] = winner_take_all(
             flat_labels[voxel], flat_conf[voxel], region, region_conf, self._config.semantics.confidence_max
         )
         self._slots.store(blocks, labels, confidence)
-        return int(new.sum()), len(np.unique(region_of_segment[fused]))
+        return int(new.sum()), np.unique(region_of_segment[fused]).astype(np.int32)
 
     # ------------------------------------------------------------------ queries
 
@@ -226,6 +254,9 @@ class MemoryCore:
         n_regions = self._regions.count
         similarity = self._regions.similarity(query)
         similarity[self._slots.region_voxel_counts(n_regions)[: n_regions + 1] == 0] = -np.inf
+        revising = self._config.revision.enabled
+        if revising:
+            similarity[~self._belief.returned()] = -np.inf
         candidates = np.flatnonzero(np.isfinite(similarity))
         top = candidates[np.lexsort((candidates, -similarity[candidates]))][: int(k)].astype(np.int32)
         empty = QueryResult(prompt, [], top, similarity[top].astype(np.float32))
@@ -251,6 +282,13 @@ class MemoryCore:
         )
         in_cluster = clusters.input_cluster >= 0
         pairs = np.unique(np.stack([clusters.input_cluster[in_cluster], region[in_cluster]], axis=1), axis=0)
+        node_confidence = np.ones(len(clusters.centroids))
+        if revising:
+            member = clusters.input_cluster[in_cluster]
+            point_confidence = self._belief.confidence()[region[in_cluster]]
+            node_confidence = np.bincount(
+                member, weights=point_confidence, minlength=len(node_confidence)
+            ) / np.maximum(np.bincount(member, minlength=len(node_confidence)), 1)
         nodes = [
             MemoryNode(
                 id=i,
@@ -260,6 +298,7 @@ class MemoryCore:
                 region_ids=tuple(int(r) for r in pairs[pairs[:, 0] == i, 1]),
                 percentile_score=float(clusters.percentile[i]),
                 weighted_score=float(clusters.weighted[i]),
+                confidence=float(node_confidence[i]),
             )
             for i, c in enumerate(clusters.centroids)
         ]
@@ -282,6 +321,7 @@ class MemoryCore:
         self._volume.clear()
         self._slots.clear()
         self._regions.clear()
+        self._belief.clear()
         self._keyframes.clear()
         self._counters = dict.fromkeys(_COUNTERS, 0)
         self._keyframes_at_snapshot = 0
@@ -302,6 +342,7 @@ class MemoryCore:
             bytes_held=self._volume.bytes_held
             + self._slots.bytes_held(used)
             + self._regions.bytes_held
+            + self._belief.bytes_held
             + self._keyframes.poses.nbytes,
             bytes_per_block=self._volume.bytes_per_block + self._slots.bytes_per_block,
             device=self._volume.device,
@@ -327,6 +368,7 @@ class MemoryCore:
             region_embeddings=embeddings,
             region_weight=weights,
             region_support=support,
+            region_log_odds=self._belief.export(),
             keyframe_poses=self._keyframes.poses.copy(),
             counters=dict(self._counters),
             stamp_s=self._stamp_s,
@@ -357,6 +399,7 @@ class MemoryCore:
         self._slots.clear()
         self._slots.assign(buf, state.slot_local, state.slot_label, state.slot_confidence)
         self._regions.restore(state.region_embeddings, state.region_weight, state.region_support)
+        self._belief.restore(state.region_log_odds)
         self._keyframes.restore(state.keyframe_poses)
         self._counters = {name: int(state.counters.get(name, 0)) for name in _COUNTERS}
         self._stamp_s = float(state.stamp_s)
@@ -452,23 +495,3 @@ class MemoryCore:
             self._keyframes_at_snapshot = self._counters["keyframes_integrated"]
             self._changed_since_snapshot = False
             self._snapshot_now = False
-
-
-def _majority_per_voxel(
-    voxel: np.ndarray, region: np.ndarray, confidence: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One observation per voxel: the region most of its pixels saw (ties: the lower id), with the
-    highest segment confidence among those pixels."""
-    if voxel.size == 0:
-        return voxel, region, confidence
-    pairs, inverse, counts = np.unique(
-        (voxel.astype(np.int64) << 32) | region.astype(np.int64), return_inverse=True, return_counts=True
-    )
-    pair_voxel, pair_region = pairs >> 32, pairs & 0xFFFFFFFF
-    best_conf = np.zeros(len(pairs), np.float32)
-    np.maximum.at(best_conf, inverse.reshape(-1), confidence)
-    order = np.lexsort((pair_region, -counts, pair_voxel))
-    first = np.ones(len(order), bool)
-    first[1:] = pair_voxel[order[1:]] != pair_voxel[order[:-1]]
-    chosen = order[first]
-    return pair_voxel[chosen], pair_region[chosen].astype(np.int32), best_conf[chosen]

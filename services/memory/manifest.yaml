@@ -73,6 +73,16 @@ config:
   retrieval.group_similarity: {default: 0.8, description: "regions this similar are clustered together; null: all top-k points together"}
   retrieval.similarity_low: {default: 0.0, description: cosine mapped to point score 0}
   retrieval.similarity_high: {default: 1.0, description: cosine mapped to point score 1}
+  revision.enabled: {default: false, description: "revise region beliefs from negative evidence (docs/memory.md, Revision)"}
+  revision.initial_log_odds: {default: 2.0, description: "belief of a new region (2: confidence 0.88)"}
+  revision.hit_log_odds: {default: 1.0, description: "gain per keyframe in which the region is seen and matched"}
+  revision.miss_log_odds: {default: 1.0, description: "decay per keyframe in which the region is in view, unmatched"}
+  revision.max_log_odds: {default: 4.0, description: "upper bound of the belief (4: confidence 0.98)"}
+  revision.return_floor_log_odds: {default: 0.0, description: "regions at or below this are not returned (0: confidence 0.5)"}
+  revision.remove_floor_log_odds: {default: -2.0, description: "regions at or below this lose their voxel labels"}
+  revision.min_visible_voxels: {default: 20, description: "labelled voxels in view that make a region visible"}
+  revision.max_range_m: {default: 4.0, description: "farther voxels give no evidence"}
+  revision.occlusion_margin_voxels: {default: 2.0, description: "a voxel this far behind the observed surface is occluded, not evidence"}
   snapshot.directory: {default: null, description: snapshot folder; null disables snapshots}
   snapshot.every_keyframes: {default: 50, description: "snapshot after this many new keyframes; 0: never"}
   snapshot.every_s: {default: 300.0, description: "snapshot this often while the map changes; 0: never"}

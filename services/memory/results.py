@@ -18,6 +18,8 @@ class IntegrateResult:
     """Whether a frame became a keyframe, and what it changed.
 
     ``reason`` says why a frame was not integrated, or notes a budget shortfall when it was.
+    ``regions_missed`` counts regions in view that no segment matched, ``regions_removed`` those whose
+    belief reached the removal floor (both 0 without revision).
     """
 
     accepted: bool
@@ -27,6 +29,8 @@ class IntegrateResult:
     blocks_used: int = 0
     blocks_new: int = 0
     blocks_dropped: int = 0
+    regions_missed: int = 0
+    regions_removed: int = 0
 
 
 @dataclass(frozen=True)
@@ -36,6 +40,8 @@ class MemoryNode:
     ``score`` is eq. 19 normalised to [0, 1] (see :mod:`sage.services.memory.clustering`);
     ``percentile_score`` is eq. 18 and ``weighted_score`` eq. 19 before normalisation. ``id`` is the
     node's rank in its reply (0 is the best); ``region_ids`` are the regions its points came from.
+    ``confidence`` is the belief that the object is still there (the mean confidence of its points'
+    regions, :mod:`sage.services.memory.revision`); 1 without revision.
     """
 
     id: int
@@ -45,6 +51,7 @@ class MemoryNode:
     region_ids: tuple[int, ...]
     percentile_score: float
     weighted_score: float
+    confidence: float = 1.0
     source: str = "memory"
     observed: bool = True
 
@@ -80,6 +87,7 @@ def reply_message(result: QueryResult, with_points: bool, latency_s: float) -> M
             observed=n.observed,
             n_points=n.n_points,
             s_mem=min(1.0, max(0.0, n.score)),
+            confidence=min(1.0, max(0.0, n.confidence)),
         )
         for n in result.nodes
     ]

@@ -42,6 +42,26 @@ def winner_take_all(
     return new_label, np.minimum(np.abs(margin), cap)
 
 
+def majority_per_voxel(
+    voxel: np.ndarray, region: np.ndarray, confidence: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One observation per voxel: the region most of its pixels saw (ties: the lower id), with the
+    highest segment confidence among those pixels."""
+    if voxel.size == 0:
+        return voxel, region, confidence
+    pairs, inverse, counts = np.unique(
+        (voxel.astype(np.int64) << 32) | region.astype(np.int64), return_inverse=True, return_counts=True
+    )
+    pair_voxel, pair_region = pairs >> 32, pairs & 0xFFFFFFFF
+    best_conf = np.zeros(len(pairs), np.float32)
+    np.maximum.at(best_conf, inverse.reshape(-1), confidence)
+    order = np.lexsort((pair_region, -counts, pair_voxel))
+    first = np.ones(len(order), bool)
+    first[1:] = pair_voxel[order[1:]] != pair_voxel[order[:-1]]
+    chosen = order[first]
+    return pair_voxel[chosen], pair_region[chosen].astype(np.int32), best_conf[chosen]
+
+
 class SemanticSlots:
     """Slot arrays indexed by the volume's block buffer index, plus the (block, region) index."""
 
@@ -134,6 +154,24 @@ class SemanticSlots:
         wanted = np.zeros(int(max(self._pair_region.max(), region_ids.max())) + 1, bool)
         wanted[region_ids] = True
         return np.unique(self._pair_buf[wanted[self._pair_region]])
+
+    def labelled_blocks(self) -> np.ndarray:
+        """Buffer indices (sorted) of the blocks holding any label."""
+        return np.unique(self._pair_buf)
+
+    def erase_regions(self, region_ids: np.ndarray) -> None:
+        """Remove the labels of ``region_ids`` from every block (revision: regions no longer believed in)."""
+        buf = self.blocks_of(region_ids)
+        if buf.size == 0:
+            return
+        labels = self.label[buf]
+        wanted = np.zeros(int(max(labels.max(), region_ids.max())) + 1, bool)
+        wanted[region_ids] = True
+        erase = wanted[labels]
+        self.local[buf] = np.where(erase, EMPTY_SLOT, self.local[buf])
+        self.label[buf] = np.where(erase, 0, labels)
+        self.confidence[buf] = np.where(erase, 0.0, self.confidence[buf]).astype(np.float16)
+        self._reindex(buf)
 
     def labelled_voxels(
         self, buf: np.ndarray, region_ids: np.ndarray

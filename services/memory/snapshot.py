@@ -4,7 +4,9 @@ File layout: the 8-byte magic ``SAGEMEM\\0``, a little-endian uint32 header leng
 then the payload, an uncompressed ``.npz`` of plain arrays. The header carries the format version, the
 payload's length and SHA-256, and what the payload holds. Reading verifies magic, version, length and
 checksum before ``np.load(..., allow_pickle=False)`` touches the payload, then checks every array's
-dtype and shape.
+dtype and shape. Version 2 added ``region_log_odds`` (each region's belief, :mod:`.revision`); a
+version 1 file is still read, its beliefs marked as not recorded (NaN), which the core starts at
+``revision.initial_log_odds``.
 
 Writing goes to a hidden temporary file in the same folder, is flushed and fsynced, then renamed over
 the final name (``os.replace`` is atomic on POSIX) and the folder is fsynced. A process killed at any
@@ -45,7 +47,8 @@ log = logging.getLogger(__name__)
 
 MAGIC = b"SAGEMEM\0"
 FORMAT_NAME = "sage-memory-snapshot"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 MAX_HEADER_BYTES = 1 << 20
 SNAPSHOT_PATTERN = re.compile(r"^memory-(\d{8})\.sagemem$")
 TEMP_PATTERN = re.compile(r"^\..+\.sagemem\.tmp-[0-9a-f]+$")
@@ -60,7 +63,9 @@ ARRAY_NAMES = (
     "region_weight",
     "region_support",
     "keyframe_poses",
+    "region_log_odds",
 )
+ADDED_IN_VERSION_2 = ("region_log_odds",)
 
 
 class SnapshotError(ValueError):
@@ -82,7 +87,8 @@ class MemoryState:
     regions of dimension ``D``, ``K`` keyframes).
 
     The geometry settings travel with the data, because a state is only meaningful in a volume of the
-    same voxel size, block resolution and slot count.
+    same voxel size, block resolution and slot count. ``region_log_odds`` left out (empty) means "not
+    recorded": NaN for every region.
     """
 
     voxel_size_m: float
@@ -101,6 +107,13 @@ class MemoryState:
     keyframe_poses: np.ndarray  # (K, 4, 4) float64
     counters: dict[str, int] = field(default_factory=dict)
     stamp_s: float = 0.0
+    region_log_odds: np.ndarray = field(
+        default_factory=lambda: np.zeros(0, np.float32)
+    )  # (R,); NaN: not recorded
+
+    def __post_init__(self) -> None:
+        if isinstance(self.region_log_odds, np.ndarray) and self.region_log_odds.size == 0:
+            self.region_log_odds = np.full(len(self.region_weight), np.nan, np.float32)
 
     def array_specs(self) -> dict[str, tuple[str, tuple[int | None, ...]]]:
         """Expected dtype and shape of each array (``None``: the length that array defines)."""
@@ -116,6 +129,7 @@ class MemoryState:
             "region_weight": ("float64", (None,)),
             "region_support": ("int64", (None,)),
             "keyframe_poses": ("float64", (None, 4, 4)),
+            "region_log_odds": ("float32", (None,)),
         }
         return {name: specs[name] for name in ARRAY_NAMES}
 
@@ -125,6 +139,7 @@ class MemoryState:
         group = {"block_keys": "block", "tsdf": "block", "weight": "block", "slot_local": "block"}
         group |= {"slot_label": "block", "slot_confidence": "block"}
         group |= {"region_embeddings": "region", "region_weight": "region", "region_support": "region"}
+        group |= {"region_log_odds": "region"}
         for name, (dtype, shape) in self.array_specs().items():
             array = getattr(self, name)
             if not isinstance(array, np.ndarray) or array.dtype != np.dtype(dtype):
@@ -195,9 +210,12 @@ def decode_state(data: bytes, source: str = "snapshot") -> tuple[MemoryState, di
         raise SnapshotError(source, f"has an unreadable header: {exc}") from exc
     if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
         raise SnapshotError(source, f"header does not name the format {FORMAT_NAME}")
-    if header.get("version") != FORMAT_VERSION:
+    version = header.get("version")
+    if isinstance(version, bool) or version not in READABLE_VERSIONS:
         raise SnapshotError(
-            source, f"has format version {echo(header.get('version'))}; this build reads {FORMAT_VERSION}"
+            source,
+            f"has format version {echo(version)}; this build reads versions "
+            f"{', '.join(map(str, READABLE_VERSIONS))}",
         )
     payload = data[prefix + header_len :]
     if len(payload) != header.get("payload_bytes"):
@@ -216,7 +234,7 @@ def decode_state(data: bytes, source: str = "snapshot") -> tuple[MemoryState, di
             embedding_dim=int(header["embedding_dim"]),
             counters={str(k): int(v) for k, v in dict(header.get("counters", {})).items()},
             stamp_s=float(header.get("stamp_s", 0.0)),
-            **{name: loaded[name] for name in ARRAY_NAMES},
+            **{name: loaded[name] for name in ARRAY_NAMES if version >= 2 or name not in ADDED_IN_VERSION_2},
         )
         state.validate()
     except (KeyError, TypeError, ValueError, OSError) as exc:

@@ -122,6 +122,7 @@ class SimCore:
         self.scene = scene
         self.config = config
         self.seed = int(seed)
+        self.meshes = meshes
         self.raycaster = SceneRaycaster(scene, meshes, threads=config.raycast_threads)
         self.renderer = camera_renderer(self.raycaster, config)
         self.lidar = Lidar2D(self.raycaster, config.lidar)
@@ -239,6 +240,28 @@ class SimCore:
         while self._time_s >= self._next_scan_s - 1e-9:
             self.update_map()
             self._next_scan_s += 1.0 / self.config.mapping.rate_hz
+
+    def change_scene(self, scene: Scene) -> None:
+        """Swap in the same home with objects moved, removed or added (:mod:`.home_changes`).
+
+        Ray caster, camera renderer, lidar and ground truth are rebuilt from ``scene``; pose, time, the
+        running action and the robot's own map stay, so the robot finds out by looking. Raises
+        ValueError, changing nothing, if rooms or walls differ or an object would stand on the robot.
+        """
+        if not isinstance(scene, Scene):
+            raise ValueError("change_scene needs a Scene")
+        if (scene.rooms, scene.walls, scene.doors) != (self.scene.rooms, self.scene.walls, self.scene.doors):
+            raise ValueError("a changed scene keeps the rooms, walls and doors; only objects change")
+        ground_truth = GroundTruth(scene, self.config.ground_truth, self.config.base, self.meshes)
+        x, y, _ = self._pose
+        if ground_truth.collides(x, y) and not self.ground_truth.collides(x, y):
+            raise ValueError(f"the changed scene puts an object on the robot at ({x:.2f}, {y:.2f})")
+        self.raycaster = SceneRaycaster(scene, self.meshes, threads=self.config.raycast_threads)
+        self.renderer = camera_renderer(self.raycaster, self.config)
+        self.lidar = Lidar2D(self.raycaster, self.config.lidar)
+        self.ground_truth = ground_truth
+        self.scene = scene
+        self._categories = {o.id: o.category for o in scene.objects}
 
     # -- sensors -------------------------------------------------------------------------------
 

@@ -140,7 +140,7 @@ def test_evaluation_configs_search_for_phrases(tmp_path: Path) -> None:
 def test_configs_without_phrases_keep_their_digest() -> None:
     """Runs started before the open-vocabulary fields existed must still resume."""
     plain = load_eval_config("smoke", [])
-    data = plain.model_dump(mode="json", exclude={"workers", "targets", "target_categories"})
+    data = plain.model_dump(mode="json", exclude={"workers", "targets", "target_categories", "home_changes"})
     assert config_digest(plain) == hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
     phrases = plain.model_copy(update={"targets": ["a television"]})
     assert config_digest(phrases) != config_digest(plain)

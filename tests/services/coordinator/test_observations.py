@@ -69,6 +69,15 @@ def test_memory_nodes_from_wire_are_unobserved_memory_nodes() -> None:
     )
 
 
+def test_memory_nodes_from_wire_carry_the_memorys_confidence() -> None:
+    nodes = [
+        GraphNode(id=0, position=(1.0, 1.0, 0.4), score=0.6, source="memory", confidence=0.3),
+        GraphNode(id=1, position=(2.0, 1.0, 0.4), score=0.6, source="memory"),
+    ]
+    confidences = [n.confidence for n in memory_nodes_from_wire(MemoryReply(prompt="bed", nodes=nodes))]
+    assert confidences == [0.3, 1.0]
+
+
 @pytest.mark.parametrize(
     ("build", "message"),
     [

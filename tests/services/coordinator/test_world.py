@@ -101,6 +101,20 @@ def test_unobserved_nodes_in_sight_respect_the_horizon_and_walls():
     assert in_sight == {1}  # node 2 is 14 m away (horizon 7 m), node 3 is behind the wall
 
 
+def test_a_memory_nodes_confidence_weighs_its_candidate_and_its_support_of_detections():
+    world = room_world()
+    world.set_memory_nodes([memory_node(5, (9.0, 3.0, 0.5), 0.9, confidence=0.5)])
+    run(world, 1.0)
+    (candidate,) = [n for n in world.candidates if n.source == "memory"]
+    assert candidate.score == pytest.approx(0.4 * 0.9 * 0.5)  # eq. 32 on score * confidence
+    assert candidate.confidence == 0.5
+    xy = np.array([[9.0, 3.0]])
+    _, s_mem_half, _ = world.fuse_detections(xy, np.array([0.5]))
+    world.set_memory_nodes([memory_node(5, (9.0, 3.0, 0.5), 0.9)])
+    _, s_mem_full, _ = world.fuse_detections(xy, np.array([0.5]))
+    assert s_mem_half[0] == pytest.approx(0.5 * s_mem_full[0])  # eq. 37 on score * confidence
+
+
 def test_goal_for_a_memory_node_is_an_approach_pose():
     world = room_world()
     world.set_memory_nodes([memory_node(5, (6.0, 3.0, 0.5), 0.9)])

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import hashlib
 import io
+import json
 import os
 import signal
+import struct
 import subprocess
 import sys
 import textwrap
@@ -48,6 +51,7 @@ def _state(blocks: int = 5, regions: int = 3, seed: int = 0) -> MemoryState:
         keyframe_poses=np.tile(np.eye(4), (2, 1, 1)),
         counters={"keyframes_integrated": 2},
         stamp_s=12.5,
+        region_log_odds=rng.uniform(-2, 4, regions).astype(np.float32),
     )
 
 
@@ -83,7 +87,7 @@ def test_the_payload_is_a_plain_npz_without_pickles() -> None:
         (lambda d: d[:-1] + bytes([d[-1] ^ 1]), "SHA-256"),
         (lambda d: b"NOTSAGE!" + d[8:], "bad magic"),
         (lambda d: d[:10], "truncated"),
-        (lambda d: d.replace(b'"version": 1', b'"version": 9'), "format version 9"),
+        (lambda d: d.replace(b'"version": 2', b'"version": 9'), "format version 9"),
         (lambda d: d[:12] + b"[" + d[13:], "unreadable header"),
         (lambda d: d[:6], "truncated"),
     ],
@@ -92,6 +96,28 @@ def test_corrupt_snapshots_are_refused(damage: object, message: str) -> None:
     data, _ = encode_state(_state())
     with pytest.raises(SnapshotError, match=message):
         decode_state(damage(data))  # type: ignore[operator]
+
+
+def _version_1_file(state: MemoryState) -> bytes:
+    """The file a version 1 build wrote: the same arrays but region_log_odds, version 1 in the header."""
+    buffer = io.BytesIO()
+    np.savez(
+        buffer, **{name: getattr(state, name) for name in state.array_specs() if name != "region_log_odds"}
+    )
+    payload = buffer.getvalue()
+    _, header = encode_state(state)
+    header |= {"version": 1, "payload_bytes": len(payload), "sha256": hashlib.sha256(payload).hexdigest()}
+    text = json.dumps(header, sort_keys=True).encode()
+    return MAGIC + struct.pack("<I", len(text)) + text + payload
+
+
+def test_a_version_1_snapshot_loads_with_its_beliefs_not_recorded() -> None:
+    state = _state()
+    loaded, header = decode_state(_version_1_file(state))
+    assert header["version"] == 1
+    assert np.isnan(loaded.region_log_odds).all()
+    assert len(loaded.region_log_odds) == len(state.region_weight)
+    np.testing.assert_array_equal(loaded.region_embeddings, state.region_embeddings)
 
 
 def test_inconsistent_states_are_not_written() -> None:
