@@ -113,23 +113,39 @@ def _load_triton_first() -> None:
         importlib.import_module("triton")
 
 
-class _GLTargets:
-    """One thread's GL context with the scene's vertex array and the three render targets.
+_THREAD = threading.local()
+
+
+def _thread_context() -> moderngl.Context:
+    """The calling thread's GL context, made on first use and kept for the thread's life.
 
     An EGL context is current in one thread at a time, and the sim service renders on its camera loop's
-    thread while it was built on another, so each thread that renders gets its own (built on first use).
+    thread while it was built on another, so each thread that renders has its own. Renderers share it:
+    every episode and every change of a changing home builds a new renderer, and a context per renderer
+    (about 6 MB each, held by moderngl until released) grew a long evaluation worker without bound. With
+    ``gc_mode`` "auto" a renderer's buffers, textures and program are freed when it is dropped.
     """
-
-    def __init__(self, soup: np.ndarray, instance: np.ndarray, size: tuple[int, int]) -> None:
+    ctx: moderngl.Context | None = getattr(_THREAD, "ctx", None)
+    if ctx is None:
         _load_triton_first()
         try:
-            self.ctx = moderngl.create_context(standalone=True, **_EGL)
+            ctx = moderngl.create_context(standalone=True, **_EGL)
         except Exception as exc:  # glcontext raises bare Exceptions for a missing library or display
             raise RuntimeError(
                 f"sim renderer 'raster' found no OpenGL through EGL ({exc}); install Mesa (Debian: "
                 "libegl-mesa0 libgl1-mesa-dri, as scripts/setup.sh does) or set sim.renderer: raycast"
             ) from exc
-        ctx = self.ctx
+        ctx.gc_mode = "auto"
+        _THREAD.ctx = ctx
+    return ctx
+
+
+class _GLTargets:
+    """A renderer's GL objects in one thread's context: the scene's vertex array and the three render
+    targets (built on the first render in that thread)."""
+
+    def __init__(self, soup: np.ndarray, instance: np.ndarray, size: tuple[int, int]) -> None:
+        self.ctx = ctx = _thread_context()
         self.program = ctx.program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
         self._uniform("ambient").value = AMBIENT
         self._uniform("diffuse").value = DIFFUSE

@@ -142,3 +142,19 @@ def test_torch_s_compiler_loads_after_the_renderer() -> None:
         [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, cwd=tests, check=False
     )
     assert done.returncode == 0 and done.stdout.strip() == "loaded", done.stderr[-2000:]
+
+
+def _resident_mib() -> float:
+    return int(Path("/proc/self/status").read_text().split("VmRSS:")[1].split()[0]) / 1024
+
+
+def test_a_dropped_renderer_frees_its_gl_context() -> None:
+    """Every episode and every change of a changing home builds a new renderer; each used to keep its
+    EGL context and buffers (about 6 MB) for the life of the process."""
+    sim = SimCore(generate_scene(0), SimConfig(renderer="raster"), seed=0)
+    sim.render_rgbd()
+    before = _resident_mib()
+    for _ in range(20):
+        sim.change_scene(sim.scene)
+        sim.render_rgbd()
+    assert _resident_mib() - before < 40.0  # 20 kept contexts would be about 120 MB
