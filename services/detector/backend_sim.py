@@ -14,6 +14,13 @@ with the number of views, so that any target seen often enough ends up confident
   ``lookalike_rate`` taken for the prompt with a relevance drawn from ``lookalike_relevance``) and
   whether it is a persistent *miss* (``miss_rate``: an odd-looking object the detector never gets
   right, relevance at most ``miss_relevance``);
+- a lookalike's confusion depends on the view: the larger the instance appears in the image, the
+  more of the detail that tells it from the prompt's category the detector sees, so the lookalike's
+  raised relevance fades toward its category's own by up to ``lookalike_detail_drop`` as the detail
+  ``1 - exp(-share / lookalike_detail_scale_fraction_of_image)`` grows (a bathtub seen small across a
+  room may pass for a toilet, filling the image from a metre it does not), while a true target's
+  confidence rises with its size (the visibility ``v``); this is what lets the two-stage
+  verification of the behavior tree (approach, then confirm close up) reject distractors;
 - per frame an instance is detected with probability ``detect_prob_max * r * v`` and confidence
   ``conf_floor + (conf_ceiling - conf_floor) * r * v + offset`` plus small noise (``conf_noise_std``);
 - rarely (``hallucination_rate_per_window``) a window of ``hallucination_window_frames`` frame seqs
@@ -82,6 +89,32 @@ def visibility(
         return 0.0
     distance = float(_logistic((params.distance_half_m - distance_m) / params.distance_width_m))
     return float(area * truncation * distance)
+
+
+def detail(area_share: float, params: SimDetectorConfig) -> float:
+    """How much of an instance's distinguishing detail a view shows, in [0, 1): its apparent size.
+
+    ``1 - exp(-share / lookalike_detail_scale_fraction_of_image)``. It grows more slowly than the area
+    factor of :func:`visibility` (which saturates once an instance is clearly visible), so that an
+    instance can be found easily yet still be told apart only when seen large.
+    """
+    return float(1.0 - np.exp(-area_share / params.lookalike_detail_scale_fraction_of_image))
+
+
+def view_relevance(
+    category_relevance: float, pair_relevance: float, area_share: float, params: SimDetectorConfig
+) -> float:
+    """A pair's relevance in one view: a lookalike's raised relevance fades as the view shows detail.
+
+    ``pair_relevance`` is the persistent one (:meth:`SimDetectorBackend.effective_relevance`); only
+    the part above the category's own relevance (the confusion) depends on the view, by the factor
+    ``1 - lookalike_detail_drop * detail(share)``. Targets, unrelated objects and persistent misses
+    have no such part and keep their relevance in every view.
+    """
+    confusion = pair_relevance - category_relevance
+    if confusion <= 0.0:
+        return pair_relevance
+    return category_relevance + confusion * (1.0 - params.lookalike_detail_drop * detail(area_share, params))
 
 
 @dataclass(frozen=True)
@@ -184,9 +217,15 @@ class SimDetectorBackend:
         frame = np.random.default_rng([params.seed, _FRAME_STREAM, seq])
         spurious = self._hallucinated(view, prompt, seq)
         found: list[tuple[float, InstanceView, int]] = []
+        image_px = view.height * view.width
         for instance in view.instances:
             draw, noise = frame.random(), frame.standard_normal()
-            r = self.effective_relevance(instance.instance_id, instance.category, prompt)
+            r = view_relevance(
+                float(relevance(self.cosine(instance.category, prompt), params)),
+                self.effective_relevance(instance.instance_id, instance.category, prompt),
+                instance.pixels / image_px,
+                params,
+            )
             if spurious is not None and instance.instance_id == spurious[0]:
                 conf = spurious[1] + params.conf_noise_std * noise
                 truth_id = 0

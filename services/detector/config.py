@@ -63,6 +63,8 @@ class SimDetectorConfig(StrictModel):
     is detected with probability ``detect_prob_max * r * v`` and confidence ``conf_floor + (conf_ceiling
     - conf_floor) * r * v + offset + noise``, where the offset is drawn once per (instance, prompt) and
     the noise per frame; a few pairs are persistent misses (relevance capped at ``miss_relevance``).
+    A lookalike's raised relevance fades as the instance fills more of the image (``lookalike_detail_*``:
+    seen close up, it no longer passes for the prompt), so approaching a candidate tells them apart.
     Hallucinations put a prompt label on a visible object for a few frames.
     Calibrated by ``sage perception calibrate`` against the thesis's per-query detector figures.
     """
@@ -110,7 +112,7 @@ class SimDetectorConfig(StrictModel):
         description="share of instances of a very similar category that look like the prompt",
     )
     lookalike_cosine_midpoint: float = Field(
-        default=0.5,
+        default=0.48,
         ge=-1.0,
         le=1.0,
         description="prompt-category cosine at which the lookalike share is half",
@@ -119,8 +121,20 @@ class SimDetectorConfig(StrictModel):
         default=0.04, gt=0.0, le=1.0, description="logistic width of the lookalike share"
     )
     lookalike_relevance: tuple[float, float] = Field(
-        default=(0.75, 0.95),
+        default=(0.95, 1.0),
         description="range of a lookalike's relevance (drawn once per instance and prompt)",
+    )
+    lookalike_detail_scale_fraction_of_image: float = Field(
+        default=0.15,
+        gt=0.0,
+        le=1.0,
+        description="image share at which a lookalike's view detail reaches 1 - 1/e",
+    )
+    lookalike_detail_drop: float = Field(
+        default=0.8,
+        ge=0.0,
+        le=1.0,
+        description="share of a lookalike's confusion lost when seen in full detail (close up, large)",
     )
     hallucination_window_frames: int = Field(
         default=10,

@@ -59,9 +59,11 @@ config:
   sim.miss_rate: {default: 0.06, description: 'share of (instance, prompt) pairs the detector persistently fails on'}
   sim.miss_relevance: {default: 0.15, description: relevance of such a pair at most (an odd-looking object)}
   sim.lookalike_rate: {default: 0.9, description: share of instances of a very similar category that look like the prompt}
-  sim.lookalike_cosine_midpoint: {default: 0.5, description: prompt-category cosine at which the lookalike share is half}
+  sim.lookalike_cosine_midpoint: {default: 0.48, description: prompt-category cosine at which the lookalike share is half}
   sim.lookalike_cosine_width: {default: 0.04, description: logistic width of the lookalike share}
-  sim.lookalike_relevance: {default: [0.75, 0.95], description: range of a lookalike's relevance (drawn once per instance and prompt)}
+  sim.lookalike_relevance: {default: [0.95, 1.0], description: range of a lookalike's relevance (drawn once per instance and prompt)}
+  sim.lookalike_detail_scale_fraction_of_image: {default: 0.15, description: "image share at which a lookalike's view detail reaches 1 - 1/e"}
+  sim.lookalike_detail_drop: {default: 0.8, description: "share of a lookalike's confusion lost when seen in full detail (close up, large)"}
   sim.hallucination_window_frames: {default: 10, description: frame seqs a hallucination lasts at most (the runner's camera frames)}
   sim.hallucination_rate_per_window: {default: 0.015, description: probability that a window holds a hallucination}
   sim.hallucination_conf_mean: {default: 0.45, description: their mean confidence}

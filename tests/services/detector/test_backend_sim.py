@@ -1,6 +1,7 @@
 """The sim detector behaves like a sensor with persistent errors: it finds what the prompt means,
 gives one instance much the same confidence in every frame (instances differ), confuses specific
-instances of similar categories every time and others never, prefers large, close, untruncated
+instances of similar categories every time and others never, lets such a confusion fade when the
+instance is seen large (close up) while a target's confidence rises, prefers large, close, untruncated
 instances, hallucinates rarely, briefly and only on objects, and is reproducible."""
 
 from __future__ import annotations
@@ -9,7 +10,13 @@ import numpy as np
 import pytest
 
 from sage.bench.perception import SyntheticFrame, SyntheticObject, synthetic_frame
-from sage.services.detector.backend_sim import SimDetectorBackend, visibility
+from sage.services.detector.backend_sim import (
+    SimDetectorBackend,
+    detail,
+    relevance,
+    view_relevance,
+    visibility,
+)
 from sage.services.detector.config import DetectorConfig, SimDetectorConfig
 from sage.services.detector.core import DETECTOR_BACKENDS, DetectorCore
 
@@ -43,12 +50,18 @@ def rates(
 
 
 def over_instances(
-    core: DetectorCore, category: str, prompt: str, instances: int = 60, frames: int = 20
+    core: DetectorCore,
+    category: str,
+    prompt: str,
+    instances: int = 60,
+    frames: int = 20,
+    side: int = 100,
+    depth_m: float = 2.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per instance id (one object each, same view): detection rate and mean confidence when detected."""
     rate, conf = np.zeros(instances), np.zeros(instances)
     for k in range(instances):
-        frame = synthetic_frame([centred(category, 100, instance_id=k + 1)])
+        frame = synthetic_frame([centred(category, side, depth_m, instance_id=k + 1)])
         hits = []
         for seq in range(frames):
             result = core.detect(frame.rgb, frame.depth, frame.K, frame.T_map_cam, prompt, frame.truth, seq)
@@ -86,13 +99,73 @@ def test_an_instance_keeps_its_confidence_and_instances_differ(core: DetectorCor
 
 
 def test_similar_categories_are_confused_on_specific_instances_every_time(core: DetectorCore) -> None:
-    rate, confidence = over_instances(core, "bathtub", "toilet", instances=120)  # text cosine 0.49
-    lookalikes = rate >= 0.5
+    # seen across a room (40 px square at 3 m, 2 % of the image), where confusions are strongest
+    rate, confidence = over_instances(core, "bathtub", "toilet", instances=120, side=40, depth_m=3.0)
+    lookalikes = rate >= 0.3  # text cosine 0.49
     assert 0.15 < lookalikes.mean() < 0.65
     assert np.all(rate[~lookalikes] <= 0.1)  # the others are (nearly) never taken for a toilet
     assert confidence[lookalikes].mean() > 0.55
-    toilet_rate, _ = over_instances(core, "toilet", "toilet", instances=20)
+    toilet_rate, _ = over_instances(core, "toilet", "toilet", instances=20, side=40, depth_m=3.0)
     assert toilet_rate.mean() > rate.mean()
+
+
+def test_view_relevance_fades_only_a_lookalikes_confusion() -> None:
+    params = SimDetectorConfig(lookalike_detail_scale_fraction_of_image=0.08, lookalike_detail_drop=0.7)
+    assert detail(0.0, params) == 0.0
+    assert detail(0.08, params) == pytest.approx(1.0 - np.exp(-1.0))
+    # a lookalike of an unrelated category (relevance 0) raised to 0.85: at a share of 0.08 the
+    # confusion keeps 1 - 0.7 * 0.632 = 0.557 of itself, 0.474; at share 0 all of it
+    assert view_relevance(0.0, 0.85, 0.08, params) == pytest.approx(0.85 * (1.0 - 0.7 * (1.0 - np.exp(-1.0))))
+    assert view_relevance(0.0, 0.85, 0.0, params) == pytest.approx(0.85)
+    assert view_relevance(0.2, 0.85, 1.0, params) == pytest.approx(
+        0.2 + 0.65 * (1.0 - 0.7 * (1.0 - np.exp(-12.5)))
+    )
+    # targets and unrelated objects have no confusion, persistent misses lie below their category
+    for category, pair in ((1.0, 1.0), (0.001, 0.001), (1.0, 0.15)):
+        assert view_relevance(category, pair, 0.5, params) == pair
+
+
+def lookalike_ids(backend: SimDetectorBackend, category: str, prompt: str, count: int) -> list[int]:
+    """The first ``count`` instance ids whose pair with ``prompt`` is a lookalike."""
+    ids = [
+        i
+        for i in range(1, 400)
+        if backend.effective_relevance(i, category, prompt)
+        > relevance(backend.cosine(category, prompt), backend.params) + 0.3
+    ]
+    assert len(ids) >= count
+    return ids[:count]
+
+
+def seen_as(
+    core: DetectorCore, category: str, prompt: str, instance_id: int, side: int, depth_m: float
+) -> tuple[float, float]:
+    """One centred instance over 40 frames: detection rate, and mean confidence when detected."""
+    frame = synthetic_frame([centred(category, side, depth_m, instance_id=instance_id)])
+    scores: list[float] = []
+    for seq in range(40):
+        result = core.detect(frame.rgb, frame.depth, frame.K, frame.T_map_cam, prompt, frame.truth, seq)
+        assert result.detections.truth_ids is not None
+        scores.extend(result.detections.scores[result.detections.truth_ids == instance_id].tolist())
+    return len(scores) / 40, float(np.mean(scores)) if scores else 0.0
+
+
+def test_a_lookalike_fades_close_up_while_a_target_rises(core: DetectorCore) -> None:
+    """The two-stage verification rests on this: a candidate seen across the room (40 px at 3 m, 2 %
+    of the image) is approached and seen close up (200 px at 0.8 m, 52 %); a bathtub that passed
+    for a toilet from afar is then found less often and less confidently, a toilet more."""
+    backend = core.backend
+    assert isinstance(backend, SimDetectorBackend)
+    far, near = (40, 3.0), (200, 0.8)
+    for instance_id in lookalike_ids(backend, "bathtub", "toilet", 5):
+        across = seen_as(core, "bathtub", "toilet", instance_id, *far)
+        close = seen_as(core, "bathtub", "toilet", instance_id, *near)
+        assert across[0] > 0.3 and across[1] > 0.5, instance_id  # a real confusion from afar
+        assert close[0] < across[0] and close[1] < across[1] - 0.15, instance_id
+    for instance_id in range(1, 6):
+        across = seen_as(core, "toilet", "toilet", instance_id, *far)
+        close = seen_as(core, "toilet", "toilet", instance_id, *near)
+        assert close[0] > across[0] and close[1] > across[1], instance_id
 
 
 def test_a_larger_target_is_found_more_often_and_more_confidently(core: DetectorCore) -> None:
