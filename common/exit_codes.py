@@ -13,7 +13,7 @@ class ExitCode(IntEnum):
     """What a process's exit status means."""
 
     OK = 0
-    """Done; for ``sage search``: every target found."""
+    """Done; for ``sage search``: every target found (by this robot or, in a fleet, another)."""
     NOT_FOUND = 1
     """Ran to the end but did not succeed: a target not found, a check that failed."""
     USAGE = 2

@@ -104,13 +104,15 @@ def torch_memory() -> dict[str, int]:
     """torch's allocator figures for the current device, if this process uses torch on CUDA; else {}.
 
     Only a process that imported torch already is asked: importing it here would cost a second and
-    hundreds of MB in services that never use it.
+    hundreds of MB in services that never use it. A torch that another thread is still importing (a
+    scorer loading its model on the first task) is not asked either.
     """
-    torch = sys.modules.get("torch")
-    if torch is None or not torch.cuda.is_available() or not torch.cuda.is_initialized():
+    cuda: Any = getattr(sys.modules.get("torch"), "cuda", None)  # None while torch is being imported
+    ready = all(callable(getattr(cuda, name, None)) for name in ("is_available", "is_initialized"))
+    if not ready or not cuda.is_available() or not cuda.is_initialized():
         return {}
     return {
-        "torch_allocated": int(torch.cuda.memory_allocated()),
-        "torch_reserved": int(torch.cuda.memory_reserved()),
-        "torch_peak": int(torch.cuda.max_memory_allocated()),
+        "torch_allocated": int(cuda.memory_allocated()),
+        "torch_reserved": int(cuda.memory_reserved()),
+        "torch_peak": int(cuda.max_memory_allocated()),
     }

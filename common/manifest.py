@@ -7,7 +7,8 @@ the adapters declare. Sections:
 
 - ``inputs`` / ``outputs``: streams the service subscribes to / publishes (``message``); ``latched``
   marks a stream whose newest message is kept for late joiners (the publisher answers gets, the
-  subscriber fetches it when it starts);
+  subscriber fetches it when it starts); ``fleet`` marks an input read from every robot's key
+  (``sage/*/...``: coordinated search between robots);
 - ``queryables`` / ``uses``: requests the service answers / sends (``request``, ``reply``);
 - ``config``: every config field with its default and a description.
 
@@ -72,6 +73,8 @@ class Stream(Port):
 
     message: MessageType
     latched: bool = False
+    fleet: bool = False
+    """An input read from every robot (``sage/*/<suffix>``); its messages' header must name the key's robot."""
 
 
 class Rpc(Port):

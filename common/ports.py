@@ -59,6 +59,14 @@ class Ports:
         self.manifest = manifest
         self.declared: list[Declared] = []
 
+    def for_robot(self, robot_id: str) -> Ports:
+        """The same ports under ``sage/<robot_id>/`` keys (:meth:`Transport.for_robot`): a service that
+        serves a fleet declares its manifest once per robot; every declaration lands in this
+        :attr:`declared`."""
+        view = Ports(self.transport.for_robot(robot_id), self.manifest)
+        view.declared = self.declared
+        return view
+
     # -- lookups ---------------------------------------------------------------------------------------
     def input_key(self, name: str) -> str:
         """The full key of input ``name`` (the label of frames a core refused)."""
@@ -87,7 +95,8 @@ class Ports:
         (schema,), _ = _annotations(callback, self.manifest.service)
         self._check("inputs", name, "message", port.message, schema)
         self._record("inputs", name, port.suffix, schema)
-        self.transport.subscribe(port.suffix, schema, callback, fetch_latched=port.latched)
+        robot = "*" if port.fleet else None
+        self.transport.subscribe(port.suffix, schema, callback, fetch_latched=port.latched, robot=robot)
 
     def latest(self, name: str, schema: type[M]) -> LatestSubscriber[M]:
         """Input ``name`` kept in a ring of one (heavy streams, DESIGN.md rule 6)."""

@@ -9,7 +9,8 @@ An adapter declares its ports by name through :attr:`Service.ports`, with keys a
 the ``manifest.yaml`` beside it (:mod:`sage.common.ports`). The runtime itself declares what every
 service has and no manifest lists: the health queryable ``health/<service>/<instance>`` (``sage.Empty``
 to ``sage.ServiceHealth``, what ``sage ping`` asks) and the liveliness token
-``alive/<service>/<instance>``.
+``alive/<service>/<instance>``, both under each robot of :meth:`Service.served_robots` (a fleet memory
+serves several, so every robot's coordinator and ``sage ping`` see it).
 
 Liveliness means "working", not just "connected": a watchdog in :meth:`Service.run` withdraws the
 token while any loop has finished no iteration, or the request workers (which answer health) have run
@@ -119,7 +120,7 @@ class Service(Generic[C]):
         self._transport: Transport | None = None
         self._ports: Ports | None = None
         self._loops: list[RateLoop] = []
-        self._token: zenoh.LivelinessToken | None = None
+        self._tokens: list[zenoh.LivelinessToken] = []
         self._started = time.monotonic()
         self._stop = threading.Event()
         self._workers_progress_s = time.monotonic()
@@ -163,6 +164,23 @@ class Service(Generic[C]):
         """Extra facts for ``sage ping``."""
         return {}
 
+    def served_robots(self) -> tuple[str, ...]:
+        """The robots whose ``health/`` and ``alive/`` keys this service answers on (its own robot); read
+        from the config alone, before :meth:`on_configure`."""
+        return (self.config.robot_id,)
+
+    def _declare_alive(self) -> None:
+        transport = self.transport
+        self._tokens = [
+            transport.for_robot(robot).declare_alive(self.name, self.config.instance)
+            for robot in self.served_robots()
+        ]
+
+    def _withdraw_alive(self) -> None:
+        for token in self._tokens:
+            token.undeclare()
+        self._tokens = []
+
     # -- lifecycle -------------------------------------------------------------------------------------
     def configure(self) -> None:
         self.metrics_port = self.metrics.serve(self.config.metrics_port, self.config.metrics_host)
@@ -170,7 +188,10 @@ class Service(Generic[C]):
         self._transport = Transport(
             self.session, self.config.robot_id, self.metrics, self.config.max_message_bytes
         )
-        self.transport.serve(f"health/{self.name}/{self.config.instance}", Empty, lambda _: self.health())
+        for robot in self.served_robots():
+            self.transport.for_robot(robot).serve(
+                f"health/{self.name}/{self.config.instance}", Empty, lambda _: self.health()
+            )
         self.on_configure()
         self.state = "inactive"
         log.info("%s/%s configured", self.name, self.config.instance)
@@ -179,15 +200,13 @@ class Service(Generic[C]):
         self.on_activate()
         for loop in self._loops:
             loop.start()
-        self._token = self.transport.declare_alive(self.name, self.config.instance)
+        self._declare_alive()
         self.metrics.set_up(True)
         self.state = "active"
         log.info("%s/%s active", self.name, self.config.instance)
 
     def deactivate(self) -> None:
-        if self._token is not None:
-            self._token.undeclare()
-            self._token = None
+        self._withdraw_alive()
         for loop in self._loops:
             loop.stop()
         self._loops.clear()
@@ -241,9 +260,8 @@ class Service(Generic[C]):
         if self.state not in ("active", "stalled"):
             return
         stuck = self.stalled()
-        if stuck and self._token is not None:
-            self._token.undeclare()
-            self._token = None
+        if stuck and self._tokens:
+            self._withdraw_alive()
             self.state = "stalled"
             self.metrics.set_up(False)
             log.error(
@@ -253,8 +271,8 @@ class Service(Generic[C]):
                 ", ".join(stuck),
                 self.config.stall_after_s,
             )
-        elif not stuck and self._token is None:
-            self._token = self.transport.declare_alive(self.name, self.config.instance)
+        elif not stuck and not self._tokens:
+            self._declare_alive()
             self.state = "active"
             self.metrics.set_up(True)
             log.warning("%s/%s recovered; liveliness declared again", self.name, self.config.instance)

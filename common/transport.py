@@ -7,6 +7,7 @@ threads. Key expressions are ``sage/<robot>/<suffix>`` (DESIGN.md section 4).
 
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import socket
@@ -201,6 +202,14 @@ class Transport:
     def key(self, suffix: str) -> str:
         return f"sage/{self.robot_id}/{suffix}"
 
+    def for_robot(self, robot_id: str) -> Transport:
+        """This transport under ``sage/<robot_id>/`` keys, for a service that serves several robots (the
+        fleet memory): the same session, workers, metrics and list of declarations, so closing either
+        undeclares what both declared."""
+        view = copy.copy(self)
+        view.robot_id = robot_id
+        return view
+
     def _keep(self, entity: Any) -> Any:
         self._declared.append(entity)
         return entity
@@ -236,18 +245,36 @@ class Transport:
             query.reply(key, payload)
 
     def subscribe(
-        self, suffix: str, schema: type[M], callback: Callable[[M], None], fetch_latched: bool = False
+        self,
+        suffix: str,
+        schema: type[M],
+        callback: Callable[[M], None],
+        fetch_latched: bool = False,
+        robot: str | None = None,
     ) -> None:
-        """Call ``callback`` with each valid ``schema`` message on ``suffix`` (any robot-relative key)."""
-        key = self.key(suffix)
+        """Call ``callback`` with each valid ``schema`` message on ``suffix`` (any robot-relative key).
 
-        def on_payload(payload: bytes) -> None:
+        ``robot="*"`` reads ``suffix`` of every robot (fleet inputs): a message whose ``header.robot_id``
+        is not the robot of the key it came on is refused and counted, so a robot cannot speak for another.
+        """
+        key = self.key(suffix) if robot is None else f"sage/{robot}/{suffix}"
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            on_payload(sample.payload.to_bytes(), str(sample.key_expr).split("/")[1])
+
+        def on_payload(payload: bytes, sender: str | None = None) -> None:
             if self.metrics is not None:
                 self.metrics.observe_message_bytes(key, len(payload))
             try:
                 message = codec.decode(payload, schema, self.max_message_bytes)
             except CodecError as exc:
                 self._reject(key, exc)
+                return
+            said = getattr(getattr(message, "header", None), "robot_id", None)
+            if robot is not None and sender is not None and said != sender:
+                self._reject(
+                    key, SageError(ErrorCode.BAD_REQUEST, f"header robot {said!r} on {sender}'s key")
+                )
                 return
             if self.metrics is not None:
                 self.metrics.message_received(key)
@@ -258,7 +285,7 @@ class Transport:
             except Exception:
                 log.exception("handler for %s failed", key)
 
-        self._keep(self.session.declare_subscriber(key, lambda s: on_payload(s.payload.to_bytes())))
+        self._keep(self.session.declare_subscriber(key, on_sample))
         if fetch_latched:
             for reply in self.session.get(key, timeout=1.0):
                 if reply.ok is not None:

@@ -9,10 +9,15 @@ SIGTERM first, SIGKILL for any that has not exited after a grace period.
 
 The memory keeps its snapshots in a folder under the run directory unless its config names one (or
 ``sage up --no-snapshots``), so a restarted memory reloads what it had mapped.
+
+A fleet (``sage up --robots N``, :func:`start_fleet`) is one router, one memory serving every robot
+(``fleet.robots``, docs/memory.md "Fleet mode") and, per robot ``robot<i>``, the services of
+:data:`FLEET_SERVICES` under ``sage/robot<i>/...``, each simulator seeded ``i`` (its own start pose).
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import signal
@@ -23,6 +28,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -175,12 +181,24 @@ def start_stack(
     files = {name: config_file(config_dir, name) for name in services}
     envs = {name: service_env(router, robot_id, name, extra_env) for name in services}
     if "memory" in services and snapshot_dir is not None:
-        default_snapshot_dir(envs["memory"], files["memory"], snapshot_dir)
+        default_setting(
+            envs["memory"], files["memory"], "memory", "snapshot.directory", str(snapshot_dir.resolve())
+        )
     if credentials is not None:
         for name in services:
             envs[name].update(credentials.env(name, env_prefix(name)))
     if "coordinator" in services and any(name in services for name in SIMULATORS):
         check_stack_configs(files, envs)
+    group = start_router(router, robot_id, log_dir, credentials)
+    for name in services:
+        group.start(name, run_args(name, files[name]), envs[name], log_dir)
+    return group
+
+
+def start_router(
+    router: str, robot_id: str, log_dir: Path | None, credentials: Credentials | None = None
+) -> ProcessGroup:
+    """A process group with the router started and listening on ``router``."""
     group = ProcessGroup()
     if log_dir is not None:
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -192,25 +210,92 @@ def start_stack(
         env["SAGE_ROUTER__ZENOH__CONFIG_FILE"] = str(config)
     group.start("router", ["router"], env, log_dir)
     wait_for_endpoint(router, group)
-    for name in services:
-        args = ["run", name] + (["--config", str(files[name])] if files[name] else [])
-        group.start(name, args, envs[name], log_dir)
     return group
 
 
-SNAPSHOT_ENV = "SAGE_MEMORY__SNAPSHOT__DIRECTORY"
+def run_args(name: str, config: Path | None) -> list[str]:
+    """``run NAME [--config FILE]``: the arguments of one service process."""
+    return ["run", name] + (["--config", str(config)] if config else [])
 
 
-def default_snapshot_dir(env: dict[str, str], memory_config: Path | None, folder: Path) -> None:
-    """Point the memory's snapshots at ``folder`` unless its environment or config file names one."""
-    if SNAPSHOT_ENV in env:
+FLEET_SERVICES = ("sim", "scorer", "detector", "coordinator")
+"""What each robot of a fleet runs itself; the memory is one for all."""
+MAX_FLEET_ROBOTS = 16
+"""The most robots ``sage up --robots`` starts on one machine (each runs four processes)."""
+
+
+def fleet_robot_ids(count: int) -> list[str]:
+    """``robot0`` .. ``robot<count - 1>``."""
+    if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_FLEET_ROBOTS:
+        raise ValueError(f"a fleet has 1 to {MAX_FLEET_ROBOTS} robots, got {count!r}")
+    return [f"robot{i}" for i in range(count)]
+
+
+def fleet_memory_env(
+    router: str, robots: Sequence[str], extra: dict[str, str] | None = None
+) -> dict[str, str]:
+    """The environment of a memory shared by ``robots`` (its own robot id: the first, the admin)."""
+    env = service_env(router, robots[0], "memory", extra)
+    env[env_prefix("memory") + "FLEET__ROBOTS"] = json.dumps(list(robots))
+    return env
+
+
+def start_fleet(
+    count: int,
+    router: str = DEFAULT_ROUTER,
+    config_dir: Path | None = None,
+    log_dir: Path | None = None,
+    extra_env: dict[str, str] | None = None,
+    snapshot_dir: Path | None = None,
+) -> ProcessGroup:
+    """The router, one memory shared by ``count`` robots, and each robot's :data:`FLEET_SERVICES`.
+
+    Processes are named ``memory`` and ``SERVICE-robot<i>`` (their log files too). Robot ``i``'s
+    simulator is seeded ``i`` unless the environment seeds it, so the robots start at different poses
+    of the same home; their maps all are the simulator's world frame, so the memory's alignment
+    transforms stay the identity unless ``config_dir/memory.yaml`` says otherwise.
+    """
+    robots = fleet_robot_ids(count)
+    files = {name: config_file(config_dir, name) for name in ("memory", *FLEET_SERVICES)}
+    memory_env = fleet_memory_env(router, robots, extra_env)
+    if snapshot_dir is not None:
+        default_setting(
+            memory_env, files["memory"], "memory", "snapshot.directory", str(snapshot_dir.resolve())
+        )
+    robot_envs = []
+    for i, robot in enumerate(robots):
+        envs = {name: service_env(router, robot, name, extra_env) for name in FLEET_SERVICES}
+        envs["sim"].setdefault(env_prefix("sim") + "SEED", str(i))
+        # the robots split the search and end it together (docs/concepts.md, "Coordinated search")
+        default_setting(
+            envs["coordinator"], files["coordinator"], "coordinator", "coordinator.fleet.enabled", "true"
+        )
+        check_stack_configs(files, envs)
+        robot_envs.append(envs)
+    group = start_router(router, robots[0], log_dir)
+    group.start("memory", run_args("memory", files["memory"]), memory_env, log_dir)
+    for robot, envs in zip(robots, robot_envs, strict=True):
+        for name in FLEET_SERVICES:
+            group.start(f"{name}-{robot}", run_args(name, files[name]), envs[name], log_dir)
+    return group
+
+
+def default_setting(env: dict[str, str], config: Path | None, service: str, dotted: str, value: str) -> None:
+    """Give ``service`` the setting ``dotted`` (``snapshot.directory``) through its environment, unless
+    its environment or its config file ``config`` sets it already: a default of the launcher, never an
+    override of what the user configured."""
+    name = env_prefix(service) + dotted.upper().replace(".", "__")
+    if name in env:
         return
-    if memory_config is not None:
-        tree = yaml.safe_load(memory_config.read_text()) or {}
-        snapshot = tree.get("snapshot") if isinstance(tree, dict) else None
-        if isinstance(snapshot, dict) and "directory" in snapshot:
+    if config is not None:
+        tree: Any = yaml.safe_load(config.read_text()) or {}
+        for part in dotted.split("."):
+            if not isinstance(tree, dict) or part not in tree:
+                break
+            tree = tree[part]
+        else:
             return
-    env[SNAPSHOT_ENV] = str(folder.resolve())
+    env[name] = value
 
 
 def config_file(config_dir: Path | None, name: str) -> Path | None:

@@ -7,8 +7,9 @@ must be finite (``allow_inf_nan=False``) except where a field says otherwise (ra
 One module per topic: :mod:`.base` (``Message``, the registry, header, pose, prompt),
 :mod:`.sensors` (RGB-D frames, occupancy grid, base pose), :mod:`.perception` (task prompt,
 similarity, graph nodes, detections), :mod:`.search` (the search API and its images),
-:mod:`.memory`, :mod:`.replies` (``Empty``, ``Ack``), :mod:`.navigation` and :mod:`.health`
-(service health, error replies). Import schemas from this package, not from a topic module.
+:mod:`.memory`, :mod:`.replies` (``Empty``, ``Ack``), :mod:`.navigation`, :mod:`.health`
+(service health, error replies) and :mod:`.fleet` (coordinated search). Import schemas from this
+package, not from a topic module.
 """
 
 # isort: off
@@ -38,6 +39,7 @@ from sage.common.schemas.memory import MemoryQuery, MemoryReply, MemorySnapshot,
 from sage.common.schemas.replies import Ack, Empty
 from sage.common.schemas.navigation import NavCancel, NavGoal, NavResult, NavSpin
 from sage.common.schemas.health import ErrorReply, ServiceHealth
+from sage.common.schemas.fleet import FleetClaim, FleetFound
 # isort: on
 
 __all__ = [
@@ -49,6 +51,8 @@ __all__ = [
     "Detections",
     "Empty",
     "ErrorReply",
+    "FleetClaim",
+    "FleetFound",
     "GraphNode",
     "Header",
     "Image",

@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field, StringConstraints, model_validator
 
 from sage.common.arrays import ArraySpec
 from sage.common.schemas.base import MAX_NODES, Header, Message, Pose, Prompt, Vec3, register
@@ -58,7 +58,8 @@ NodeSource = Literal["frontier", "memory", "detection"]
 class GraphNode(Message):
     """A semantic hypothesis ``(id, position, score, source, observed)``; detections add eq. 38's terms,
     memory nodes their ``confidence``: the memory's belief that the object is still there (docs/memory.md,
-    "Revision"; 1 with revision off, None for other sources)."""
+    "Revision"; 1 with revision off, None for other sources) and their ``origins``: the robots whose
+    keyframes the node's regions came from (docs/memory.md, "Fleet mode"; empty when not recorded)."""
 
     SCHEMA = "sage.GraphNode"
     id: int = Field(ge=0)
@@ -73,6 +74,9 @@ class GraphNode(Message):
     s_mem: float | None = Field(default=None, ge=0.0, le=1.0)
     s_fused: float | None = Field(default=None, ge=0.0, le=1.0)
     confidence: float | None = Field(default=None, ge=0.0, le=1.0)
+    origins: list[Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9_-]{1,64}$")]] = Field(
+        default_factory=list, max_length=64
+    )
 
 
 @register

@@ -72,7 +72,9 @@ class TaskRef(Message):
 SearchPhase = Literal["idle", "starting", "exploring", "observing", "approaching", "verifying", "done"]
 
 
-SearchOutcome = Literal["running", "found", "not_found", "timeout", "canceled"]
+SearchOutcome = Literal["running", "found", "found_by_other", "not_found", "timeout", "canceled"]
+"""``found_by_other``: another robot of the fleet confirmed the target first (docs/concepts.md,
+"Coordinated search"); the reason names it ("found by robot k")."""
 
 
 @register

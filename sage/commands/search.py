@@ -107,9 +107,15 @@ def run(args: argparse.Namespace) -> int:
         session.close()
 
 
+FOUND_OUTCOMES = ("found", "found_by_other")
+"""Outcomes in which the target is found: by this robot, or, in a fleet, by another (docs/concepts.md,
+"Coordinated search"), which a script waiting for the target wants to hear as success too."""
+
+
 def exit_code(outcomes: Sequence[str]) -> ExitCode:
-    """0 when every target was found, else 1 (not found, timed out or cancelled by someone else)."""
-    return ExitCode.OK if all(outcome == "found" for outcome in outcomes) else ExitCode.NOT_FOUND
+    """0 when every target was found (by this robot or another of its fleet), else 1 (not found, timed
+    out or cancelled by someone else)."""
+    return ExitCode.OK if all(outcome in FOUND_OUTCOMES for outcome in outcomes) else ExitCode.NOT_FOUND
 
 
 class Progress:

@@ -22,6 +22,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--router", default=LOCAL_ROUTER, help="endpoint the router listens on")
     parser.add_argument("--robot", default=None, help="robot id in key expressions (default: robot0)")
     parser.add_argument(
+        "--robots",
+        type=int,
+        default=None,
+        metavar="N",
+        help="a fleet: one memory shared by robot0..robotN-1 and, per robot, sim, scorer, detector and "
+        "coordinator (docs/operations.md, Running a fleet); not with SERVICES or --robot",
+    )
+    parser.add_argument(
         "--config-dir", help="folder with SERVICE.yaml config files (default: the built-in defaults)"
     )
     parser.add_argument(
@@ -59,7 +67,15 @@ def is_loopback(endpoint: str) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sage.launcher import start_stack
+    from sage.launcher import MAX_FLEET_ROBOTS, start_fleet, start_stack
+
+    fleet = args.robots is not None
+    if fleet and (args.robot is not None or args.services != DEFAULT_SERVICES):
+        print("sage up: --robots starts the whole fleet; leave out SERVICES and --robot", file=sys.stderr)
+        return ExitCode.USAGE
+    if fleet and not 1 <= args.robots <= MAX_FLEET_ROBOTS:
+        print(f"sage up: --robots must be 1 to {MAX_FLEET_ROBOTS}, got {args.robots}", file=sys.stderr)
+        return ExitCode.USAGE
 
     log_dir = Path(args.log_dir) if args.log_dir else None
     if log_dir:
@@ -69,17 +85,30 @@ def run(args: argparse.Namespace) -> int:
 
     snapshot_dir = None if args.no_snapshots else Path(args.run_dir) / "memory"
     secured = args.access_control or not is_loopback(args.router)
+    if fleet and secured:
+        print(
+            "sage up: --robots runs on a loopback router without access control; for a fleet across "
+            "machines start one stack per robot (docs/operations.md, Running a fleet)",
+            file=sys.stderr,
+        )
+        return ExitCode.USAGE
     credentials = write_credentials(Path(args.run_dir) / "secrets") if secured else None
-    group = start_stack(
-        args.services,
-        args.router,
-        args.robot or "robot0",
-        config_dir,
-        log_dir,
-        snapshot_dir=snapshot_dir,
-        credentials=credentials,
-    )
-    print(f"started router ({args.router}) and {', '.join(args.services)}; Ctrl-C stops them all")
+    if fleet:
+        group = start_fleet(args.robots, args.router, config_dir, log_dir, snapshot_dir=snapshot_dir)
+        last = f"robot{args.robots - 1}"
+        started = f"one memory shared by robot0..{last} and each robot's sim, scorer, detector, coordinator"
+    else:
+        group = start_stack(
+            args.services,
+            args.router,
+            args.robot or "robot0",
+            config_dir,
+            log_dir,
+            snapshot_dir=snapshot_dir,
+            credentials=credentials,
+        )
+        started = ", ".join(args.services)
+    print(f"started router ({args.router}) and {started}; Ctrl-C stops them all")
     if credentials is not None:
         print(
             "access control on; other sage commands log in with "

@@ -67,6 +67,7 @@ from sage.services.coordinator.commands import (
 )
 from sage.services.coordinator.config import CoordinatorServiceConfig
 from sage.services.coordinator.core import CoordinatorCore, Pose2D, TaskStatus
+from sage.services.coordinator.fleet_link import FleetLink
 from sage.services.coordinator.nodes import SearchNode
 from sage.services.coordinator.observations import (
     detections_from_wire,
@@ -99,7 +100,7 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
     config_model: ClassVar[type[ServiceSettings]] = CoordinatorServiceConfig
 
     def on_configure(self) -> None:
-        self.core = CoordinatorCore(self.config.coordinator)
+        self.core = CoordinatorCore(self.config.coordinator, self.config.robot_id)
         self._lock = threading.RLock()
         self._pool = ThreadPoolExecutor(max_workers=4, thread_name_prefix="coordinator-io")
         self._now_s = 0.0
@@ -135,6 +136,10 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
         self._presence.add_listener(self._on_presence)
         for source in SOURCES:
             self.core.set_source_alive(source, self._presence.is_alive(source))
+        self._fleet: FleetLink | None = None
+        if self.config.coordinator.fleet.enabled:  # coordinated search (docs/concepts.md)
+            session = self.transport.session
+            self._fleet = FleetLink(self.core, ports, session, self._lock, self._header, lambda: self._now_s)
 
     def on_activate(self) -> None:
         self.add_loop("tick", self.config.coordinator.tick_rate_hz, self._tick)
@@ -144,6 +149,8 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
 
     def on_deactivate(self) -> None:
         self._presence.close()
+        if self._fleet is not None:
+            self._fleet.close()
         self._pool.shutdown(wait=False, cancel_futures=True)
 
     def health_detail(self) -> dict[str, object]:
@@ -193,6 +200,8 @@ class CoordinatorService(Service[CoordinatorServiceConfig]):
             if self._pose is not None and self.core.world.occupancy is not None:
                 with self.metrics.stage("tick"):
                     commands = self.core.tick(self._now_s)
+                if self._fleet is not None:
+                    self._fleet.after_tick()
                 dispatch(commands, self)
             self._finish_if_done()
         self._export_metrics()

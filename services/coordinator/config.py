@@ -14,6 +14,8 @@ from pydantic import Field, model_validator
 
 from sage.common.config import ServiceSettings, StrictModel
 
+from .fleet import FleetConfig
+
 FusionVariant = Literal["detector", "detector+map", "detector+memory", "all"]
 """Which terms of the weighted Noisy-OR (thesis eq. 34) are used; the E4 ablation switches this."""
 
@@ -438,6 +440,7 @@ class CoordinatorConfig(StrictModel):
     fusion: FusionConfig = Field(default_factory=FusionConfig)
     detection: DetectionConfig = Field(default_factory=DetectionConfig)
     behavior: BehaviorConfig = Field(default_factory=BehaviorConfig)
+    fleet: FleetConfig = Field(default_factory=FleetConfig)
 
     @property
     def clearance_m(self) -> float:

@@ -12,6 +12,11 @@ modes measure a query the same way.
 Multi-object search is a sequence of tasks: each ``start_task`` resets the per-task maps (exploration,
 value and relevance maps, recorded poses, frontiers, detections) while the memory, which lives in its
 own service, persists.
+
+In a fleet (``fleet.enabled``, :mod:`.fleet`) the core also leaves the places other robots claimed
+(``core.fleet.table``, fed by the adapter) out of its candidates, says what claim to send after each tick
+(:meth:`CoordinatorCore.fleet_claim`) and ends a search that another robot found
+(:meth:`CoordinatorCore.on_fleet_found`).
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from sage.common.geometry.grid import GridGeometry
 from .behavior_tree import Node, Status, render, running_leaf
 from .commands import ACTION_STATES, ActionBook, ActionState, CaptureCommand, Command, MemoryQueryCommand
 from .config import CoordinatorConfig
+from .fleet import FleetState, FoundAnnouncement, OutgoingClaim, same_query
 from .nodes import SearchNode
 from .observations import DetectionObservation, SimilarityObservation
 from .search_blackboard import Outcome, Phase, SearchBlackboard, TaskSpec
@@ -138,9 +144,11 @@ def _finite(*values: float) -> None:
 class CoordinatorCore:
     """Exploration, fusion and the behavior tree of one robot's search (see module docstring)."""
 
-    def __init__(self, config: CoordinatorConfig | None = None) -> None:
+    def __init__(self, config: CoordinatorConfig | None = None, robot_id: str = "robot0") -> None:
         self.config = config or CoordinatorConfig()
         self.world = SearchWorld(self.config)
+        self.fleet = FleetState(robot_id, self.config.fleet)
+        self._announcement: FoundAnnouncement | None = None
         self.actions = ActionBook()
         self._bb: SearchBlackboard | None = None
         self._tree: Node[SearchBlackboard] | None = None
@@ -204,6 +212,7 @@ class CoordinatorCore:
         assert self._bb is not None
         self._bb.outcome, self._bb.reason = outcome, reason
         self._bb.phase = "done"
+        self._bb.claim = None
         self._bb.observing = False
         self._bb.now_s = now_s
         self.actions.cancel_all()
@@ -296,6 +305,8 @@ class CoordinatorCore:
             log.warning("time went backwards (%.3f s after %.3f s)", now_s, self._last_tick_s)
         self._last_tick_s = now_s
         if self.running and self._bb is not None and self._tree is not None:
+            if self.fleet.enabled:
+                self.world.claimed_xy = self.fleet.excluded_xy(now_s)
             self.world.update(now_s)
             self._query_memory(now_s)
             self._bb.now_s = now_s
@@ -303,6 +314,7 @@ class CoordinatorCore:
             if status is not Status.RUNNING:
                 if status is Status.SUCCESS:
                     self._finish("found", self._bb.reason, now_s)
+                    self._announce_found()
                 else:
                     outcome = self._bb.outcome if self._bb.outcome != "running" else "not_found"
                     self._finish(outcome, self._bb.reason or "search tree failed", now_s)
@@ -326,10 +338,56 @@ class CoordinatorCore:
             final_pose=self.world.pose,
             path_length_m=self.actions.path_length_m,
             elapsed_s=bb.now_s - bb.task.start_s,
-            found_position=bb.found.position if bb.found is not None else None,
+            found_position=bb.found.position if bb.found is not None else bb.found_elsewhere,
             capture=self._capture,
             settled=self.actions.settled,
         )
+
+    # ----------------------------------------------------------------------------------------- fleet
+
+    def on_fleet_found(
+        self, robot_id: str, prompt: str, position: tuple[float, float, float], now_s: float
+    ) -> bool:
+        """Another robot confirmed ``prompt``'s target at ``position`` (common frame).
+
+        A running search for the same prompt (:func:`.fleet.same_query`) ends at once as
+        ``found_by_other``, "found by robot k"; its navigation is cancelled. Returns whether it ended one.
+        """
+        _finite(now_s, *position)
+        bb = self._bb
+        if not (self.fleet.enabled and self.running and bb is not None and self._tree is not None):
+            return False
+        if robot_id == self.fleet.table.robot_id or not same_query(prompt, bb.task.prompt):
+            return False
+        self._tree.halt(bb)
+        bb.found_elsewhere = self.fleet.alignment.to_robot(position)
+        self._finish("found_by_other", f"found by robot {robot_id}", now_s)
+        return True
+
+    def fleet_claim(self, now_s: float) -> OutgoingClaim | None:
+        """The claim to send now (new, renewed or released; common frame), None when nothing is due.
+
+        Called after each tick and before its commands are carried out, so a new goal is claimed before
+        the robot drives there. Always None outside fleet mode.
+        """
+        bb = self._bb
+        if not self.fleet.enabled or bb is None:
+            return None
+        node = bb.claim if self.running else None
+        goal = None if node is None else node.position
+        source = "frontier" if node is None else node.source
+        return self.fleet.outgoing(bb.task.task_id, bb.task.prompt, goal, source, now_s)
+
+    def take_found(self) -> FoundAnnouncement | None:
+        """The target this robot just confirmed, once, for the fleet (None outside fleet mode)."""
+        announcement, self._announcement = self._announcement, None
+        return announcement
+
+    def _announce_found(self) -> None:
+        bb = self._bb
+        if self.fleet.enabled and bb is not None and bb.found is not None:
+            position = self.fleet.alignment.to_common(bb.found.position)
+            self._announcement = FoundAnnouncement(bb.task.task_id, bb.task.prompt, position)
 
     def _query_memory(self, now_s: float) -> None:
         assert self._bb is not None
@@ -368,7 +426,7 @@ class CoordinatorCore:
             best_memory_score=max((n.score for n in world.candidates if n.source == "memory"), default=None),
             best_detection_score=max(detections) if detections else None,
             sources_alive=dict(world.alive),
-            found_position=bb.found.position if bb is not None and bb.found is not None else None,
+            found_position=None if bb is None else bb.found.position if bb.found else bb.found_elsewhere,
             n_frontiers=len(world.frontier_nodes),
             n_memory_nodes=len(world.memory_nodes),
             n_detection_tracks=len(world.detections.tracks),

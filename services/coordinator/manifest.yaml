@@ -27,6 +27,16 @@ inputs:
     key: sage/<robot>/detector/overlay
     message: sage.Image
     description: newest detector overlay, saved with the result when a target is confirmed (capture)
+  - name: fleet_claims
+    key: sage/<robot>/fleet/claim
+    message: sage.FleetClaim
+    fleet: true
+    description: 'every robot''s exploration-goal claim (fleet.enabled only; read from sage/*/fleet/claim): nodes near another robot''s live claim are not chosen'
+  - name: fleet_found
+    key: sage/<robot>/fleet/found
+    message: sage.FleetFound
+    fleet: true
+    description: 'every robot''s confirmed targets (fleet.enabled only; read from sage/*/fleet/found): a search for the same prompt ends, found by robot k'
 outputs:
   - name: prompt
     key: sage/<robot>/task/prompt
@@ -45,6 +55,14 @@ outputs:
     key: sage/<robot>/search/nodes
     message: sage.NodeArray
     description: 'the running search''s weighed frontier and memory candidates, then its detection tracks, best first, at maps_rate_hz'
+  - name: claim
+    key: sage/<robot>/fleet/claim
+    message: sage.FleetClaim
+    description: 'this robot''s exploration goal in the fleet''s common frame, sent before it drives there and every fleet.claim_period_s while it does; a release when it ends (fleet.enabled only)'
+  - name: found
+    key: sage/<robot>/fleet/found
+    message: sage.FleetFound
+    description: 'the target this robot confirmed, in the common frame, once per search (fleet.enabled only)'
 queryables:
   - name: start
     key: sage/<robot>/search/start
@@ -202,3 +220,9 @@ config:
   nav_wall_factor: {default: 4.0, description: 'a nav request waits this many times its sim-time timeout in wall seconds, plus 10 s (a paced sim runs slower than real time)'}
   memory_timeout_s: {default: 5.0, description: 'how long a memory query may take before it is given up'}
   result_settle_s: {default: 2.0, description: 'wall seconds a finished search waits for its cancelled navigation to report the path it drove'}
+  coordinator.fleet.enabled: {default: false, description: 'claim exploration goals on sage/<robot>/fleet/claim, skip other robots'' claims and end a search another robot found (sage/<robot>/fleet/found); false: a robot searches alone, as before'}
+  coordinator.fleet.claim_radius_m: {default: 1.5, description: 'frontier and memory nodes this close to another robot''s live claim are not chosen (our choice: about a frontier cluster''s size, so neighbouring frontiers of one opening go too)'}
+  coordinator.fleet.claim_ttl_s: {default: 3.0, description: 'how long a receiver keeps a claim it has not heard renewed (sent with each claim)'}
+  coordinator.fleet.claim_period_s: {default: 1.0, description: 'a live claim is sent again this often (sim seconds); must be below claim_ttl_s'}
+  coordinator.fleet.frame_id: {default: fleet, description: 'name of the common frame claims and finds are exchanged in; others are refused'}
+  coordinator.fleet.map_from_robot: {default: [0.0, 0.0, 0.0], description: 'x_m, y_m, yaw_deg of this robot''s map frame in the common frame (identity: one shared map); the same triple as the memory''s fleet.map_from_robot.<robot>'}

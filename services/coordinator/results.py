@@ -6,7 +6,7 @@ from sage.common.schemas import Image, Pose, SearchResult
 
 from .core import Pose2D, TaskRecord
 
-WIRE_OUTCOMES = ("found", "not_found", "timeout", "canceled")
+WIRE_OUTCOMES = ("found", "found_by_other", "not_found", "timeout", "canceled")
 """Outcomes ``sage.SearchResult`` knows; anything else the core may say is reported as not found."""
 
 

@@ -16,7 +16,7 @@ from .config import CoordinatorConfig
 from .nodes import SearchNode
 from .world import SearchWorld
 
-Outcome = Literal["running", "found", "not_found", "timeout", "canceled"]
+Outcome = Literal["running", "found", "found_by_other", "not_found", "timeout", "canceled"]
 Phase = Literal["starting", "exploring", "observing", "approaching", "verifying", "done"]
 """The coarse phase reported in ``search/status`` (``sage.SearchStatus``); realignment counts as approaching."""
 
@@ -61,6 +61,10 @@ class SearchBlackboard:
     no_candidates_since_s: float | None = None
     exhausted: bool = False
     rejected_tracks: list[int] = field(default_factory=list)
+    claim: SearchNode | None = None
+    """The exploration goal being driven to, which a fleet coordinator claims (docs/concepts.md)."""
+    found_elsewhere: tuple[float, float, float] | None = None
+    """Where another robot confirmed the target (own map frame), when the task ended found_by_other."""
 
     def robot_pose(self) -> tuple[float, float, float]:
         assert self.world.pose is not None, "leaves run only after WaitForInputs succeeded"

@@ -60,12 +60,18 @@ def publish_prompt(bb: SearchBlackboard) -> bool:
 
 
 def select_exploration_node(bb: SearchBlackboard) -> bool:
-    """The highest-valued exploration-memory node; FAILURE when none, exhaustion after a grace period."""
+    """The highest-valued exploration-memory node; FAILURE when none, exhaustion after a grace period.
+
+    Nodes that only other robots' claims hold back do not exhaust the search: it waits for them.
+    """
     candidates = bb.world.candidates
     if candidates:
         bb.explore_target = candidates[0]
         bb.no_candidates_since_s = None
         return True
+    if bb.world.held_by_fleet:
+        bb.no_candidates_since_s = None
+        return False
     if bb.no_candidates_since_s is None:
         bb.no_candidates_since_s = bb.now_s
     if bb.now_s - bb.no_candidates_since_s >= bb.config.behavior.no_nodes_grace_s:
@@ -218,7 +224,10 @@ class GoToExplorationNode(_Navigate):
     While driving, the goal is reviewed every ``replan_period_s``: if the node is no longer a candidate
     (its frontier was explored away, or relevance suppressed it) or another node now scores at least
     ``1 + switch_hysteresis`` times as much, the goal is cancelled and the branch succeeds, so the next
-    cycle chooses again. The hysteresis (with w_prox, eq. 27) keeps the robot from dithering.
+    cycle chooses again. The hysteresis (with w_prox, eq. 27) keeps the robot from dithering. The node
+    is the blackboard's ``claim`` while the robot drives there (what a fleet coordinator claims; another
+    robot's earlier claim of the same place removes the node from the candidates, so the review gives
+    way).
     """
 
     phase: Phase = "exploring"
@@ -229,6 +238,11 @@ class GoToExplorationNode(_Navigate):
 
     def started(self, bb: SearchBlackboard) -> None:
         self._next_review_s = bb.now_s + bb.config.behavior.replan_period_s
+        bb.claim = bb.goal_node
+
+    def on_halted(self, bb: SearchBlackboard) -> None:
+        super().on_halted(bb)
+        bb.claim = None
 
     def review(self, bb: SearchBlackboard) -> Status:
         if bb.now_s < self._next_review_s or bb.goal_node is None:
@@ -251,10 +265,12 @@ class GoToExplorationNode(_Navigate):
         return Status.RUNNING
 
     def arrived(self, bb: SearchBlackboard) -> None:
+        bb.claim = None
         if bb.goal_node is not None:
             bb.world.add_to_blacklist(bb.goal_node.xy)
 
     def failed(self, bb: SearchBlackboard, why: str) -> None:
+        bb.claim = None
         if bb.goal_node is not None:
             log.info(
                 "navigation to %s %d failed (%s); blacklisted", bb.goal_node.source, bb.goal_node.node_id, why

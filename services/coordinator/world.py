@@ -77,6 +77,10 @@ class SearchWorld:
         self.pose: tuple[float, float, float] | None = None
         self.memory_nodes: list[SearchNode] = []
         self.blacklist: list[tuple[float, float]] = []
+        self.claimed_xy = np.zeros((0, 2))
+        """Places other robots of the fleet have claimed (own map frame), set by the core every tick."""
+        self.held_by_fleet = 0
+        """Frontier and memory nodes the last scoring left out because another robot claimed them."""
         self.frontier_nodes: list[SearchNode] = []
         self.memory_view: list[SearchNode] = []
         self.candidates: list[SearchNode] = []
@@ -99,6 +103,7 @@ class SearchWorld:
         self.detections.reset()
         self.memory_nodes = []
         self.blacklist = []
+        self.claimed_xy = np.zeros((0, 2))
         self.frontier_nodes, self.memory_view, self.candidates, self.detection_nodes = [], [], [], []
         self._suppressed_tracks = set()
         if self.pose is not None:
@@ -218,6 +223,7 @@ class SearchWorld:
         assert self.occupancy is not None and self.geometry is not None and self.pose is not None
         f_xy, f_score = self._score_frontiers()
         m_xy = self._observe_memory_nodes()
+        self.held_by_fleet = 0
         candidates = self._weigh_frontiers(f_xy, f_score) + self._weigh_memory(m_xy)
         candidates.sort(key=lambda n: -n.score)
         self.candidates = candidates
@@ -252,7 +258,7 @@ class SearchWorld:
         assert self.obstacles.distance_m is not None
         cfg = self.config
         robot_xy = np.array(self.pose[:2])
-        keep_f = ~self.relevance["exploration"].suppressed(f_xy, f_score) & ~self._blacklisted(f_xy)
+        keep_f = ~self.relevance["exploration"].suppressed(f_xy, f_score) & ~self._excluded(f_xy)
         kept_frontiers = [n for n, k in zip(self.frontier_nodes, keep_f, strict=True) if k]
         if cfg.frontiers.ranking != "sage":
             return [
@@ -304,7 +310,7 @@ class SearchWorld:
         if not (self.alive["memory"] and self.memory_view):
             return []
         m_scores = believed_scores(self.memory_view)
-        keep_m = ~self.relevance["memory"].suppressed(m_xy, m_scores) & ~self._blacklisted(m_xy)
+        keep_m = ~self.relevance["memory"].suppressed(m_xy, m_scores) & ~self._excluded(m_xy)
         m_fused = memory_scores(m_scores, self.config.fusion.beta)
         return [
             SearchNode(n.node_id, n.position, float(s), "memory", n.observed, confidence=n.confidence)
@@ -334,12 +340,14 @@ class SearchWorld:
 
     # ----------------------------------------------------------------------------------------- queries
 
-    def _blacklisted(self, xy: np.ndarray) -> np.ndarray:
-        if not self.blacklist or xy.shape[0] == 0:
-            return np.zeros(xy.shape[0], dtype=bool)
-        bl = np.array(self.blacklist)
-        d = np.hypot(xy[:, None, 0] - bl[None, :, 0], xy[:, None, 1] - bl[None, :, 1])
-        return (d <= self.config.behavior.blacklist_radius_m).any(axis=1)
+    def _excluded(self, xy: np.ndarray) -> np.ndarray:
+        """Nodes near a blacklisted place or near another robot's live claim (docs/concepts.md)."""
+        claimed = _near(xy, self.claimed_xy, self.config.fleet.claim_radius_m)
+        self.held_by_fleet += int(claimed.sum())
+        return (
+            _near(xy, np.array(self.blacklist).reshape(-1, 2), self.config.behavior.blacklist_radius_m)
+            | claimed
+        )
 
     def add_to_blacklist(self, xy: tuple[float, float]) -> None:
         """Exclude nodes near this place from the candidates for the rest of the task."""
@@ -442,3 +450,11 @@ class SearchWorld:
                 math.radians(max(cfg.camera.hfov_deg, *(r.sector_fov_deg for r in relevance))),
             )
         return self._visibility
+
+
+def _near(xy: np.ndarray, places: np.ndarray, radius_m: float) -> np.ndarray:
+    """(N,) which of the points ``xy`` lie within ``radius_m`` of any of ``places`` (both (., 2))."""
+    if places.shape[0] == 0 or xy.shape[0] == 0:
+        return np.zeros(xy.shape[0], dtype=bool)
+    d = np.hypot(xy[:, None, 0] - places[None, :, 0], xy[:, None, 1] - places[None, :, 1])
+    return np.asarray((d <= radius_m).any(axis=1))

@@ -7,6 +7,12 @@ through ``memory/{save,load,clear,stats}``. Automatic snapshots go to ``snapshot
 newest valid one is restored at start. Save and load address snapshots by name inside that folder
 (:mod:`.snapshot_folder`) and do their file I/O outside the memory's lock, so queries, stats and health
 keep answering while a snapshot is written or read.
+
+In fleet mode (``fleet.robots``, :mod:`.fleet`) one memory serves several robots: it takes each one's
+frames from ``sage/<id>/sensors/rgbd`` (or ``rgbd_compressed``), moves them into the common map frame
+and integrates them into the one map (one keyframe gate in that frame: a place one robot has seen is
+not integrated again for another), and answers ``sage/<id>/memory/{query,stats}`` in robot ``id``'s map
+frame. Save, load and clear stay on the memory's own ``robot_id`` keys: one admin for the shared map.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from pydantic import Field
 from sage.common.config import ServiceSettings
 from sage.common.errors import CodecError, ErrorCode, SageError
 from sage.common.frame_compression import decompress_rgbd
+from sage.common.ports import Ports
 from sage.common.schemas import (
     Ack,
     CompressedRGBDFrame,
@@ -37,6 +44,7 @@ from sage.common.transport import LatestSubscriber
 from sage.services.memory.config import MemoryConfig
 from sage.services.memory.core import MemoryCore
 from sage.services.memory.embedding import MEMORY_BACKENDS
+from sage.services.memory.fleet import FleetConfig, FleetFrames
 from sage.services.memory.results import reply_message
 from sage.services.memory.snapshot import SnapshotInfo
 from sage.services.memory.snapshot_folder import SnapshotFolder, snapshot_name
@@ -51,6 +59,30 @@ class MemoryServiceConfig(MemoryConfig):
         default="rgbd",
         description="sensors/rgbd, or sensors/rgbd_compressed (lossless depth) for a remote memory",
     )
+    fleet: FleetConfig = Field(default_factory=FleetConfig)
+
+
+class RobotLink:
+    """One robot's side of the memory: its newest frame, and its queries answered in its map frame."""
+
+    def __init__(self, service: MemoryService, robot: str, ports: Ports) -> None:
+        self.robot = robot
+        self.input_key = ports.input_key("compressed" if service.config.input == "compressed" else "rgbd")
+        self._service = service
+        self.frames: LatestSubscriber[RGBDFrame]
+        if service.config.input == "compressed":
+            self.frames = LatestSubscriber(ports.manifest.input("rgbd").suffix, service.metrics)
+            ports.subscribe("compressed", self.on_compressed)
+        else:
+            self.frames = ports.latest("rgbd", RGBDFrame)
+        ports.serve("query", self.query)
+        ports.serve("stats", service.stats_request)
+
+    def on_compressed(self, message: CompressedRGBDFrame) -> None:
+        self.frames.offer(self._service.decompress(message))
+
+    def query(self, request: MemoryQuery) -> MemoryReply:
+        return self._service.query(self.robot, request)
 
 
 class MemoryService(Service[MemoryServiceConfig]):
@@ -69,21 +101,24 @@ class MemoryService(Service[MemoryServiceConfig]):
             with self._lock:
                 self.core.restore_latest(self._folder.directory, self._folder.newest())
         ports = self.ports
-        self._frames: LatestSubscriber[RGBDFrame]
-        if self.config.input == "compressed":
-            self._frames = LatestSubscriber(ports.manifest.input("rgbd").suffix, self.metrics)
-            ports.subscribe("compressed", self._on_compressed)
-        else:
-            self._frames = ports.latest("rgbd", RGBDFrame)
-        ports.serve("query", self._query)
+        self.fleet = FleetFrames(self.config.robot_id, self.config.fleet)
+        self._robots = [
+            RobotLink(self, robot, ports if robot == self.config.robot_id else ports.for_robot(robot))
+            for robot in self.fleet.robots
+        ]
         ports.serve("save", self._save)
         ports.serve("load", self._load)
         ports.serve("clear", self._clear)
-        ports.serve("stats", self._stats_request)
+        if self.config.robot_id not in self.fleet.robots:  # a fleet memory's admin robot: stats too
+            ports.serve("stats", self.stats_request)
         self._export_stats()
 
     def on_activate(self) -> None:
         self.add_loop("integrate", self.config.integrate_rate_hz, self._integrate)
+
+    def served_robots(self) -> tuple[str, ...]:
+        """Every robot of the fleet sees the memory alive and healthy (and its own robot, the admin's)."""
+        return tuple(dict.fromkeys((self.config.robot_id, *self.config.fleet.robots)))
 
     def health_detail(self) -> dict[str, object]:
         stats = self._stats()
@@ -96,7 +131,8 @@ class MemoryService(Service[MemoryServiceConfig]):
         }
 
     # -- integration -----------------------------------------------------------------------------------
-    def _on_compressed(self, message: CompressedRGBDFrame) -> None:
+    def decompress(self, message: CompressedRGBDFrame) -> RGBDFrame:
+        """The frame of a compressed one (CodecError, counted by the transport, when it is invalid)."""
         try:
             with self.metrics.stage("decompress"):
                 frame = decompress_rgbd(message)
@@ -107,30 +143,43 @@ class MemoryService(Service[MemoryServiceConfig]):
             "Bytes of the last compressed frame received",
             float(len(message.rgb) + len(message.depth) + len(message.truth_ids)),
         )
-        self._frames.offer(frame)
+        return frame
 
     def _integrate(self) -> None:
-        frame = self._frames.take()
-        if frame is None:
+        """Offer each robot's newest frame to the keyframe gate, in the common frame."""
+        taken = [(link, frame) for link in self._robots if (frame := link.frames.take()) is not None]
+        if not taken:
             return
+        accepted = [self._integrate_frame(link, frame) for link, frame in taken]
+        if any(accepted):
+            self._export_stats()
+        if self._folder is not None:
+            self._auto_snapshot(self._folder)
+
+    def _integrate_frame(self, link: RobotLink, frame: RGBDFrame) -> bool:
+        """Integrate one robot's frame; a malformed one, or in fleet mode one whose header names another
+        robot, is counted and dropped."""
         try:
+            if self.config.fleet.robots and frame.header.robot_id != link.robot:
+                raise ValueError(
+                    f"the frame names robot {frame.header.robot_id!r}, its key is {link.robot}'s"
+                )
+            T_common_cam = self.fleet.to_common(link.robot, frame.T_map_cam)
             with self._lock, self.metrics.stage("integrate"):
                 result = self.core.integrate(
                     frame.rgb,
                     frame.depth,
                     frame.intrinsics.K,
-                    frame.T_map_cam,
+                    T_common_cam,
                     frame.header.stamp_s,
                     frame.sim_truth(),
+                    origin=link.robot,
                 )
         except ValueError as exc:
-            self.metrics.message_rejected(self.ports.input_key("rgbd"), "invalid")
-            log.warning("frame %d not integrated: %s", frame.header.seq, exc)
-            return
-        if result.accepted:
-            self._export_stats()
-        if self._folder is not None:
-            self._auto_snapshot(self._folder)
+            self.metrics.message_rejected(link.input_key, "invalid")
+            log.warning("frame %d of %s not integrated: %s", frame.header.seq, link.robot, exc)
+            return False
+        return result.accepted
 
     def _auto_snapshot(self, folder: SnapshotFolder) -> None:
         """Write the next numbered snapshot when one is due; the state is copied under the lock, written
@@ -165,13 +214,15 @@ class MemoryService(Service[MemoryServiceConfig]):
         m.update_gpu_memory()
 
     # -- requests --------------------------------------------------------------------------------------
-    def _query(self, request: MemoryQuery) -> MemoryReply:
+    def query(self, robot: str, request: MemoryQuery) -> MemoryReply:
+        """Answer ``robot``'s query with nodes (and points) in that robot's map frame."""
         start = time.perf_counter()
         try:
             with self._lock, self.metrics.stage("query"):
                 result = self.core.query(request.prompt, request.top_k, request.with_points)
         except ValueError as exc:
             raise SageError(ErrorCode.BAD_REQUEST, str(exc)) from exc
+        result = self.fleet.into_robot(robot, result)
         return reply_message(result, request.with_points, time.perf_counter() - start)
 
     def _snapshot_folder(self) -> SnapshotFolder:
@@ -226,7 +277,7 @@ class MemoryService(Service[MemoryServiceConfig]):
         self._export_stats()
         return Ack(message="memory cleared")
 
-    def _stats_request(self, _: Empty) -> MemoryStats:
+    def stats_request(self, _: Empty) -> MemoryStats:
         return self._stats()
 
     def _stats(self) -> MemoryStats:

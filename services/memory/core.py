@@ -56,8 +56,9 @@ from sage.services.memory.config import MemoryConfig
 from sage.services.memory.embedding import MemoryEmbeddingBackend, SegmentSet
 from sage.services.memory.inputs import check_segments, normalised_query, validate_frame
 from sage.services.memory.keyframes import KeyframeGate
+from sage.services.memory.origins import OriginTable
 from sage.services.memory.regions import RegionDictionary
-from sage.services.memory.results import IntegrateResult, MemoryNode, MemoryStats, QueryResult
+from sage.services.memory.results import IntegrateResult, MemoryStats, QueryResult, memory_nodes
 from sage.services.memory.revision import RegionBelief, observe
 from sage.services.memory.semantics import SemanticSlots, majority_per_voxel, winner_take_all
 from sage.services.memory.snapshot import (
@@ -88,6 +89,7 @@ class MemoryCore:
         )
         self._regions = RegionDictionary(int(embedder.embedding_dim))
         self._belief = RegionBelief(config.revision)
+        self._origins = OriginTable()
         self._keyframes = KeyframeGate(config.keyframe.translation_m, config.keyframe.rotation_deg)
         self._counters = dict.fromkeys(_COUNTERS, 0)
         self._stamp_s = 0.0
@@ -112,11 +114,13 @@ class MemoryCore:
         T_map_cam: np.ndarray,
         stamp_s: float,
         truth: SimTruth | None = None,
+        origin: str | None = None,
     ) -> IntegrateResult:
         """Integrate one RGB-D frame if it is a keyframe; raises ValueError for a malformed frame.
 
         ``rgb`` uint8 HxWx3; ``depth`` float32 metres (0, NaN or inf: no return) or uint16 in units of
         ``1 / tsdf.depth_units_per_m`` m; ``K`` float64 3x3; ``T_map_cam`` float64 4x4 camera-to-map.
+        ``origin`` is the robot that took the frame (default: ``robot_id``), recorded on its regions.
         """
         depth_m = validate_frame(self._config.tsdf, rgb, depth, K, T_map_cam, stamp_s, truth)
         self._counters["frames_received"] += 1
@@ -133,6 +137,7 @@ class MemoryCore:
         truth = truth if self._embedder.reads_truth else None  # a real backend never sees the truth
         segments = self._embedder.segment(rgb, depth_m, K, truth)  # before any change: it may refuse
         check_segments(segments, depth_m.shape, self._regions.dim)
+        bit = self._origins.bit(self._config.robot_id if origin is None else origin)
         volume = self._volume.integrate(depth_m, K, rigid_inverse(T_map_cam))
         self._counters["blocks_dropped"] += volume.blocks_dropped
         revision = self._config.revision
@@ -150,7 +155,7 @@ class MemoryCore:
                 self._config.tsdf.depth_min_m,
                 self._config.semantics.min_similarity,
             )
-        new_regions, fused = self._update_semantics(depth_m, K, T_map_cam, segments)
+        new_regions, fused = self._update_semantics(depth_m, K, T_map_cam, segments, bit)
         missed = removed = 0
         if evidence is not None:
             outcome = self._belief.revise(evidence, fused)
@@ -181,6 +186,7 @@ class MemoryCore:
         K: np.ndarray,
         T_map_cam: np.ndarray,
         segments: SegmentSet,
+        origin: int,
     ) -> tuple[int, np.ndarray]:
         """Steps 4 to 6 of the module docstring; returns (new regions, ids of the fused regions)."""
         rows, cols = np.nonzero(depth_m > 0.0)
@@ -208,10 +214,14 @@ class MemoryCore:
         region_of_segment = association.region_of_segment.copy()
         visible = np.bincount(segment, minlength=n + 1)[1:] > 0
         new = visible & (region_of_segment == 0)
-        region_of_segment[new] = self._regions.add(segments.embeddings[new], segments.confidences[new])
+        region_of_segment[new] = self._regions.add(
+            segments.embeddings[new], segments.confidences[new], origin
+        )
         self._belief.add(int(new.sum()))
         fused = visible & ~new
-        self._regions.fuse(region_of_segment[fused], segments.embeddings[fused], segments.confidences[fused])
+        self._regions.fuse(
+            region_of_segment[fused], segments.embeddings[fused], segments.confidences[fused], origin
+        )
 
         observed = segment > 0
         voxel = block_row[observed] * self._volume.voxels_per_block + local[observed]
@@ -280,28 +290,15 @@ class MemoryCore:
             cfg.max_points,
             cfg.percentile,
         )
-        in_cluster = clusters.input_cluster >= 0
-        pairs = np.unique(np.stack([clusters.input_cluster[in_cluster], region[in_cluster]], axis=1), axis=0)
         node_confidence = np.ones(len(clusters.centroids))
         if revising:
+            in_cluster = clusters.input_cluster >= 0
             member = clusters.input_cluster[in_cluster]
             point_confidence = self._belief.confidence()[region[in_cluster]]
             node_confidence = np.bincount(
                 member, weights=point_confidence, minlength=len(node_confidence)
             ) / np.maximum(np.bincount(member, minlength=len(node_confidence)), 1)
-        nodes = [
-            MemoryNode(
-                id=i,
-                position=(float(c[0]), float(c[1]), float(c[2])),
-                score=float(clusters.scores[i]),
-                n_points=int(clusters.sizes[i]),
-                region_ids=tuple(int(r) for r in pairs[pairs[:, 0] == i, 1]),
-                percentile_score=float(clusters.percentile[i]),
-                weighted_score=float(clusters.weighted[i]),
-                confidence=float(node_confidence[i]),
-            )
-            for i, c in enumerate(clusters.centroids)
-        ]
+        nodes = memory_nodes(clusters, region, node_confidence, self._regions.origin, self._origins)
         if not with_points:
             return QueryResult(prompt, nodes, top, similarity[top].astype(np.float32))
         return QueryResult(
@@ -322,6 +319,7 @@ class MemoryCore:
         self._slots.clear()
         self._regions.clear()
         self._belief.clear()
+        self._origins.clear()
         self._keyframes.clear()
         self._counters = dict.fromkeys(_COUNTERS, 0)
         self._keyframes_at_snapshot = 0
@@ -369,6 +367,8 @@ class MemoryCore:
             region_weight=weights,
             region_support=support,
             region_log_odds=self._belief.export(),
+            region_origins=self._regions.origin[1:].copy(),
+            origin_robots=self._origins.names,
             keyframe_poses=self._keyframes.poses.copy(),
             counters=dict(self._counters),
             stamp_s=self._stamp_s,
@@ -398,7 +398,10 @@ class MemoryCore:
         buf = self._volume.import_blocks(state.block_keys, state.tsdf, state.weight)
         self._slots.clear()
         self._slots.assign(buf, state.slot_local, state.slot_label, state.slot_confidence)
-        self._regions.restore(state.region_embeddings, state.region_weight, state.region_support)
+        self._regions.restore(
+            state.region_embeddings, state.region_weight, state.region_support, state.region_origins
+        )
+        self._origins.restore(state.origin_robots)
         self._belief.restore(state.region_log_odds)
         self._keyframes.restore(state.keyframe_poses)
         self._counters = {name: int(state.counters.get(name, 0)) for name in _COUNTERS}

@@ -4,6 +4,9 @@ description: >-
   labels and a region embedding dictionary; answers text queries with memory graph nodes (top-k region
   retrieval, voxel downsampling, Euclidean clustering, 75th percentile score times log(size + 1)).
   Integrates keyframes only; snapshots itself to disk and restores the newest valid snapshot at start.
+  In fleet mode (fleet.robots) it declares its inputs, query and stats once per robot id (sage/<id>/...),
+  integrates every robot's keyframes into one map in the common frame and answers each robot in its own
+  map frame; save, load and clear stay on its own robot_id's keys.
 inputs:
   - name: rgbd
     key: sage/<robot>/sensors/rgbd
@@ -83,6 +86,8 @@ config:
   revision.min_visible_voxels: {default: 20, description: "labelled voxels in view that make a region visible"}
   revision.max_range_m: {default: 4.0, description: "farther voxels give no evidence"}
   revision.occlusion_margin_voxels: {default: 2.0, description: "a voxel this far behind the observed surface is occluded, not evidence"}
+  fleet.robots: {default: [], description: "robot ids whose frames it integrates and whose queries it answers; empty: robot_id only"}
+  fleet.map_from_robot: {default: {}, description: "per robot id: [x_m, y_m, yaw_deg] of its map origin in the common frame; missing: identity"}
   snapshot.directory: {default: null, description: snapshot folder; null disables snapshots}
   snapshot.every_keyframes: {default: 50, description: "snapshot after this many new keyframes; 0: never"}
   snapshot.every_s: {default: 300.0, description: "snapshot this often while the map changes; 0: never"}

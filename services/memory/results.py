@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sage.common.schemas import GraphNode, MemoryReply
+from sage.services.memory.clustering import Clusters
+from sage.services.memory.origins import OriginTable
 
 
 @dataclass(frozen=True)
@@ -41,7 +43,8 @@ class MemoryNode:
     ``percentile_score`` is eq. 18 and ``weighted_score`` eq. 19 before normalisation. ``id`` is the
     node's rank in its reply (0 is the best); ``region_ids`` are the regions its points came from.
     ``confidence`` is the belief that the object is still there (the mean confidence of its points'
-    regions, :mod:`sage.services.memory.revision`); 1 without revision.
+    regions, :mod:`sage.services.memory.revision`); 1 without revision. ``origins`` are the robots whose
+    keyframes built those regions (:mod:`sage.services.memory.origins`).
     """
 
     id: int
@@ -53,7 +56,40 @@ class MemoryNode:
     weighted_score: float
     confidence: float = 1.0
     source: str = "memory"
+    origins: tuple[str, ...] = ()
     observed: bool = True
+
+
+def memory_nodes(
+    clusters: Clusters,
+    region_of_point: np.ndarray,
+    confidence: np.ndarray,
+    region_origin: np.ndarray,
+    origins: OriginTable,
+) -> list[MemoryNode]:
+    """One node per cluster: ``region_of_point`` gives the region of each clustered input point,
+    ``confidence`` each node's belief, ``region_origin`` each region's robot bitmask."""
+    in_cluster = clusters.input_cluster >= 0
+    pairs = np.unique(
+        np.stack([clusters.input_cluster[in_cluster], region_of_point[in_cluster]], axis=1), axis=0
+    )
+    nodes = []
+    for i, c in enumerate(clusters.centroids):
+        regions = pairs[pairs[:, 0] == i, 1]
+        nodes.append(
+            MemoryNode(
+                id=i,
+                position=(float(c[0]), float(c[1]), float(c[2])),
+                score=float(clusters.scores[i]),
+                n_points=int(clusters.sizes[i]),
+                region_ids=tuple(int(r) for r in regions),
+                percentile_score=float(clusters.percentile[i]),
+                weighted_score=float(clusters.weighted[i]),
+                confidence=float(confidence[i]),
+                origins=origins.names_of(int(np.bitwise_or.reduce(region_origin[regions], initial=0))),
+            )
+        )
+    return nodes
 
 
 @dataclass(frozen=True)
@@ -88,6 +124,7 @@ def reply_message(result: QueryResult, with_points: bool, latency_s: float) -> M
             n_points=n.n_points,
             s_mem=min(1.0, max(0.0, n.score)),
             confidence=min(1.0, max(0.0, n.confidence)),
+            origins=list(n.origins),
         )
         for n in result.nodes
     ]

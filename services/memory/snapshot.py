@@ -6,7 +6,9 @@ payload's length and SHA-256, and what the payload holds. Reading verifies magic
 checksum before ``np.load(..., allow_pickle=False)`` touches the payload, then checks every array's
 dtype and shape. Version 2 added ``region_log_odds`` (each region's belief, :mod:`.revision`); a
 version 1 file is still read, its beliefs marked as not recorded (NaN), which the core starts at
-``revision.initial_log_odds``.
+``revision.initial_log_odds``. Version 3 added ``region_origins`` (each region's bitmask of the
+robots that contributed to it, :mod:`.origins`) and the header's ``origin_robots`` (the robot id of
+each bit); regions of older files have no recorded origin (mask 0).
 
 Writing goes to a hidden temporary file in the same folder, is flushed and fsynced, then renamed over
 the final name (``os.replace`` is atomic on POSIX) and the folder is fsynced. A process killed at any
@@ -47,8 +49,8 @@ log = logging.getLogger(__name__)
 
 MAGIC = b"SAGEMEM\0"
 FORMAT_NAME = "sage-memory-snapshot"
-FORMAT_VERSION = 2
-READABLE_VERSIONS = (1, 2)
+FORMAT_VERSION = 3
+READABLE_VERSIONS = (1, 2, 3)
 MAX_HEADER_BYTES = 1 << 20
 SNAPSHOT_PATTERN = re.compile(r"^memory-(\d{8})\.sagemem$")
 TEMP_PATTERN = re.compile(r"^\..+\.sagemem\.tmp-[0-9a-f]+$")
@@ -64,8 +66,9 @@ ARRAY_NAMES = (
     "region_support",
     "keyframe_poses",
     "region_log_odds",
+    "region_origins",
 )
-ADDED_IN_VERSION_2 = ("region_log_odds",)
+ADDED_IN_VERSION = {"region_log_odds": 2, "region_origins": 3}
 
 
 class SnapshotError(ValueError):
@@ -88,7 +91,8 @@ class MemoryState:
 
     The geometry settings travel with the data, because a state is only meaningful in a volume of the
     same voxel size, block resolution and slot count. ``region_log_odds`` left out (empty) means "not
-    recorded": NaN for every region.
+    recorded": NaN for every region; ``region_origins`` left out means no recorded origin (0). Bit ``i``
+    of an origin mask stands for ``origin_robots[i]``.
     """
 
     voxel_size_m: float
@@ -110,10 +114,14 @@ class MemoryState:
     region_log_odds: np.ndarray = field(
         default_factory=lambda: np.zeros(0, np.float32)
     )  # (R,); NaN: not recorded
+    region_origins: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint64))  # (R,); 0: none
+    origin_robots: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if isinstance(self.region_log_odds, np.ndarray) and self.region_log_odds.size == 0:
             self.region_log_odds = np.full(len(self.region_weight), np.nan, np.float32)
+        if isinstance(self.region_origins, np.ndarray) and self.region_origins.size == 0:
+            self.region_origins = np.zeros(len(self.region_weight), np.uint64)
 
     def array_specs(self) -> dict[str, tuple[str, tuple[int | None, ...]]]:
         """Expected dtype and shape of each array (``None``: the length that array defines)."""
@@ -130,6 +138,7 @@ class MemoryState:
             "region_support": ("int64", (None,)),
             "keyframe_poses": ("float64", (None, 4, 4)),
             "region_log_odds": ("float32", (None,)),
+            "region_origins": ("uint64", (None,)),
         }
         return {name: specs[name] for name in ARRAY_NAMES}
 
@@ -139,7 +148,7 @@ class MemoryState:
         group = {"block_keys": "block", "tsdf": "block", "weight": "block", "slot_local": "block"}
         group |= {"slot_label": "block", "slot_confidence": "block"}
         group |= {"region_embeddings": "region", "region_weight": "region", "region_support": "region"}
-        group |= {"region_log_odds": "region"}
+        group |= {"region_log_odds": "region", "region_origins": "region"}
         for name, (dtype, shape) in self.array_specs().items():
             array = getattr(self, name)
             if not isinstance(array, np.ndarray) or array.dtype != np.dtype(dtype):
@@ -154,6 +163,11 @@ class MemoryState:
                 raise ValueError(f"{name} has {len(array)} rows, expected {lengths[group[name]]}")
         if self.slot_label.size and (self.slot_label.min() < 0 or self.slot_label.max() > lengths["region"]):
             raise ValueError(f"slot labels must lie in 0..{lengths['region']}")
+        robots = self.origin_robots
+        if len(robots) > 64 or len(set(robots)) != len(robots) or not all(isinstance(r, str) for r in robots):
+            raise ValueError(f"origin_robots must be at most 64 distinct robot ids, got {echo(robots)}")
+        if len(robots) < 64 and self.region_origins.size and int(self.region_origins.max()) >> len(robots):
+            raise ValueError(f"region origins name robots beyond the {len(robots)} of origin_robots")
 
 
 @dataclass(frozen=True)
@@ -189,6 +203,7 @@ def encode_state(state: MemoryState) -> tuple[bytes, dict[str, Any]]:
         "keyframes": len(state.keyframe_poses),
         "counters": {k: int(v) for k, v in state.counters.items()},
         "stamp_s": float(state.stamp_s),
+        "origin_robots": list(state.origin_robots),
     }
     text = json.dumps(header, sort_keys=True).encode()
     return MAGIC + struct.pack("<I", len(text)) + text + payload, header
@@ -234,7 +249,8 @@ def decode_state(data: bytes, source: str = "snapshot") -> tuple[MemoryState, di
             embedding_dim=int(header["embedding_dim"]),
             counters={str(k): int(v) for k, v in dict(header.get("counters", {})).items()},
             stamp_s=float(header.get("stamp_s", 0.0)),
-            **{name: loaded[name] for name in ARRAY_NAMES if version >= 2 or name not in ADDED_IN_VERSION_2},
+            origin_robots=list(header.get("origin_robots", [])),
+            **{name: loaded[name] for name in ARRAY_NAMES if version >= ADDED_IN_VERSION.get(name, 1)},
         )
         state.validate()
     except (KeyError, TypeError, ValueError, OSError) as exc:

@@ -123,6 +123,17 @@ SAMPLES: list[s.Message] = [
         value=np.full((3, 4), 0.25, np.float32),
         confidence=np.ones((3, 4), np.float32),
     ),
+    s.FleetClaim(
+        header=s.Header(robot_id="r2", frame_id="fleet"),
+        task_id="t1",
+        prompt="bed",
+        position=(1.0, 2.0, 0.0),
+        since_s=3.0,
+        ttl_s=3.0,
+    ),
+    s.FleetFound(
+        header=s.Header(robot_id="r2", frame_id="fleet"), task_id="t1", prompt="bed", position=(1, 2, 0)
+    ),
 ]
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import types
 
 import pytest
 from prometheus_client import generate_latest
@@ -40,6 +41,13 @@ def test_host_pids_seen_from_a_container_prove_nothing() -> None:
 
 def test_a_withheld_figure_stays_absent() -> None:
     assert attribute([(7, None)], 7, visible_here) is None
+
+
+def test_a_torch_still_being_imported_is_not_asked(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A scorer's first task imports torch on a worker thread while the main loop exports metrics: the
+    half-built module (no ``cuda`` yet) once made ``update_gpu_memory`` raise and the service exit."""
+    monkeypatch.setitem(sys.modules, "torch", types.ModuleType("torch"))
+    assert torch_memory() == {}
 
 
 def test_without_nvml_no_gpu_series_is_exported() -> None:

@@ -40,7 +40,12 @@ class RecordingTransport:
         return f"sage/r1/{suffix}"
 
     def subscribe(
-        self, suffix: str, schema: type, callback: Callable[..., None], fetch_latched: bool = False
+        self,
+        suffix: str,
+        schema: type,
+        callback: Callable[..., None],
+        fetch_latched: bool = False,
+        robot: str | None = None,
     ) -> None:
         self.calls.append(("subscribe", suffix, schema, fetch_latched))
 

@@ -20,7 +20,10 @@ from sage.common.schemas import Message
 from sage.common.transport import free_tcp_port
 from sage.registry import SERVICES, service_class
 
-CONFIGS: dict[str, list[dict[str, Any]]] = {"memory": [{}, {"input": "compressed"}]}
+CONFIGS: dict[str, list[dict[str, Any]]] = {
+    "memory": [{}, {"input": "compressed"}],
+    "coordinator": [{"coordinator": {"fleet": {"enabled": True}}}],
+}
 """Settings under which a service declares all its ports between them (default: the defaults)."""
 
 

@@ -24,6 +24,8 @@ def test_only_the_owner_may_do_what_it_owns() -> None:
     everyone = set(IDENTITIES)
     assert _denied_to(acl, "query", "sage/*/nav/**") == everyone - {"coordinator"}
     assert _denied_to(acl, "put", "sage/*/task/prompt") == everyone - {"coordinator"}
+    for fleet_key in ("sage/*/fleet/claim", "sage/*/fleet/found"):  # coordinated search (docs/concepts.md)
+        assert _denied_to(acl, "put", fleet_key) == everyone - {"coordinator"}
     assert _denied_to(acl, "liveliness_token", "sage/*/alive/memory/**") == everyone - {"memory"}
     for call in ("clear", "save", "load"):
         assert _denied_to(acl, "query", f"sage/*/memory/{call}") == everyone - {"operator"}

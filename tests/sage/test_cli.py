@@ -227,5 +227,6 @@ def test_unexpected_errors_are_one_line_and_minus_v_shows_the_traceback(
 
 def test_search_exits_0_only_when_every_target_was_found() -> None:
     assert exit_code(["found", "found"]) == ExitCode.OK
+    assert exit_code(["found", "found_by_other"]) == ExitCode.OK  # a fleet robot found it
     for outcomes in (["found", "not_found"], ["timeout"], ["canceled"]):
         assert exit_code(outcomes) == ExitCode.NOT_FOUND

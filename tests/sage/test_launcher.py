@@ -1,5 +1,6 @@
 """``sage up``'s supervision: a dead process is restarted with a doubling backoff, the others run on;
-the memory's snapshots default to a folder under the run directory unless its config names one."""
+the memory's snapshots default to a folder under the run directory unless its config names one; a
+fleet's shared memory is configured for every robot and ``sage up --robots`` refuses what it cannot run."""
 
 from __future__ import annotations
 
@@ -9,8 +10,19 @@ from pathlib import Path
 
 import pytest
 
+from sage.cli import main
+from sage.common.config import load_config
 from sage.common.transport import free_tcp_port
-from sage.launcher import SNAPSHOT_ENV, ProcessGroup, RestartPolicy, default_snapshot_dir
+from sage.launcher import (
+    ProcessGroup,
+    RestartPolicy,
+    default_setting,
+    fleet_memory_env,
+    fleet_robot_ids,
+)
+from sage.services.memory.adapter import MemoryServiceConfig
+
+SNAPSHOT_ENV = "SAGE_MEMORY__SNAPSHOT__DIRECTORY"
 
 
 @pytest.mark.slow
@@ -62,15 +74,46 @@ def test_backoff_doubles_up_to_the_cap_and_starts_over_after_a_stable_run() -> N
     assert waits == [1.0, 2.0, 4.0, 4.0] and event.endswith("restarting in 1 s")
 
 
-def test_the_memory_snapshot_folder_defaults_under_the_run_dir(tmp_path: Path) -> None:
+def test_launcher_defaults_never_override_the_users_settings(tmp_path: Path) -> None:
     env: dict[str, str] = {}
-    default_snapshot_dir(env, None, tmp_path / "run" / "memory")
-    assert env[SNAPSHOT_ENV] == str(tmp_path / "run" / "memory")
+    default_setting(env, None, "memory", "snapshot.directory", "/run/memory")
+    assert env == {SNAPSHOT_ENV: "/run/memory"}
     own = tmp_path / "memory.yaml"
     own.write_text("snapshot:\n  directory: /var/lib/sage\n")
     env = {}
-    default_snapshot_dir(env, own, tmp_path / "run" / "memory")
+    default_setting(env, own, "memory", "snapshot.directory", "/run/memory")
     assert env == {}  # the memory's own config wins
     env = {SNAPSHOT_ENV: "/srv/snaps"}
-    default_snapshot_dir(env, None, tmp_path)
+    default_setting(env, None, "memory", "snapshot.directory", "/run/memory")
     assert env == {SNAPSHOT_ENV: "/srv/snaps"}
+    coordinator = tmp_path / "coordinator.yaml"
+    coordinator.write_text("coordinator:\n  fleet:\n    claim_radius_m: 2.0\n")
+    env = {}
+    default_setting(env, coordinator, "coordinator", "coordinator.fleet.enabled", "true")
+    assert env == {"SAGE_COORDINATOR__COORDINATOR__FLEET__ENABLED": "true"}  # a sibling is not the setting
+
+
+def test_a_fleets_memory_serves_every_robot_and_answers_to_the_first() -> None:
+    robots = fleet_robot_ids(3)
+    assert robots == ["robot0", "robot1", "robot2"]
+    config = load_config(
+        MemoryServiceConfig, "memory", environ=fleet_memory_env("tcp/127.0.0.1:7447", robots)
+    )
+    assert config.fleet.robots == robots and config.robot_id == "robot0"
+    for count in (0, 17, True):
+        with pytest.raises(ValueError, match="1 to 16 robots"):
+            fleet_robot_ids(count)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["up", "--robots", "2", "sim"],
+        ["up", "--robots", "2", "--robot", "robotA"],
+        ["up", "--robots", "0"],
+        ["up", "--robots", "2", "--router", "tcp/192.0.2.1:7447"],
+    ],
+)
+def test_sage_up_refuses_a_fleet_it_cannot_start(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 2
+    assert "sage up: --robots" in capsys.readouterr().err

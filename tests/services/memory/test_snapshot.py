@@ -19,6 +19,7 @@ import pytest
 
 import sage
 from sage.services.memory.snapshot import (
+    ADDED_IN_VERSION,
     MAGIC,
     MemoryState,
     SnapshotError,
@@ -87,7 +88,7 @@ def test_the_payload_is_a_plain_npz_without_pickles() -> None:
         (lambda d: d[:-1] + bytes([d[-1] ^ 1]), "SHA-256"),
         (lambda d: b"NOTSAGE!" + d[8:], "bad magic"),
         (lambda d: d[:10], "truncated"),
-        (lambda d: d.replace(b'"version": 2', b'"version": 9'), "format version 9"),
+        (lambda d: d.replace(b'"version": 3', b'"version": 9'), "format version 9"),
         (lambda d: d[:12] + b"[" + d[13:], "unreadable header"),
         (lambda d: d[:6], "truncated"),
     ],
@@ -98,26 +99,58 @@ def test_corrupt_snapshots_are_refused(damage: object, message: str) -> None:
         decode_state(damage(data))  # type: ignore[operator]
 
 
-def _version_1_file(state: MemoryState) -> bytes:
-    """The file a version 1 build wrote: the same arrays but region_log_odds, version 1 in the header."""
+def _older_file(state: MemoryState, version: int) -> bytes:
+    """The file an older build wrote: the arrays of its version only, its version in the header."""
     buffer = io.BytesIO()
     np.savez(
-        buffer, **{name: getattr(state, name) for name in state.array_specs() if name != "region_log_odds"}
+        buffer,
+        **{
+            name: getattr(state, name)
+            for name in state.array_specs()
+            if ADDED_IN_VERSION.get(name, 1) <= version
+        },
     )
     payload = buffer.getvalue()
     _, header = encode_state(state)
-    header |= {"version": 1, "payload_bytes": len(payload), "sha256": hashlib.sha256(payload).hexdigest()}
+    header |= {
+        "version": version,
+        "payload_bytes": len(payload),
+        "sha256": hashlib.sha256(payload).hexdigest(),
+    }
+    header.pop("origin_robots")
     text = json.dumps(header, sort_keys=True).encode()
     return MAGIC + struct.pack("<I", len(text)) + text + payload
 
 
 def test_a_version_1_snapshot_loads_with_its_beliefs_not_recorded() -> None:
     state = _state()
-    loaded, header = decode_state(_version_1_file(state))
+    loaded, header = decode_state(_older_file(state, 1))
     assert header["version"] == 1
     assert np.isnan(loaded.region_log_odds).all()
     assert len(loaded.region_log_odds) == len(state.region_weight)
     np.testing.assert_array_equal(loaded.region_embeddings, state.region_embeddings)
+    assert not loaded.region_origins.any() and loaded.origin_robots == []
+
+
+def test_a_version_2_snapshot_loads_its_beliefs_with_no_recorded_origins() -> None:
+    state = _state()
+    loaded, header = decode_state(_older_file(state, 2))
+    assert header["version"] == 2
+    np.testing.assert_array_equal(loaded.region_log_odds, state.region_log_odds)
+    assert loaded.region_origins.dtype == np.uint64 and len(loaded.region_origins) == len(state.region_weight)
+    assert not loaded.region_origins.any() and loaded.origin_robots == []
+
+
+def test_origins_round_trip_and_must_name_their_robots() -> None:
+    state = _state()
+    state.origin_robots = ["robot0", "robot1"]
+    state.region_origins = (np.arange(len(state.region_weight)) % 4).astype(np.uint64)
+    loaded, _ = decode_state(encode_state(state)[0])
+    np.testing.assert_array_equal(loaded.region_origins, state.region_origins)
+    assert loaded.origin_robots == ["robot0", "robot1"]
+    state.origin_robots = ["robot0"]
+    with pytest.raises(ValueError, match="beyond the 1 of origin_robots"):
+        encode_state(state)
 
 
 def test_inconsistent_states_are_not_written() -> None:

@@ -1,0 +1,160 @@
+"""Two robots share one memory over real Zenoh processes: what robot0 saw, robot1 finds from memory alone.
+
+One router, one memory serving ``robot0`` and ``robot1`` (``fleet.robots``), and two simulator
+processes of the same generated home: robot0 stands where it sees the target, robot1 starts several
+metres away with the target out of view, with its own scorer, detector and coordinator. Before robot1
+has seen anything of the target, its query on ``sage/robot1/memory/query`` returns a node of the target
+built from robot0's keyframes only; then robot1's search, whose first memory query gives the same
+node, reaches the target and declares it found. These are the simulator's sensor models: the test
+checks the fleet wiring, not perception quality.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sage.common.config import ZenohConfig, env_prefix
+from sage.common.errors import RpcError
+from sage.common.scene import Scene, save_scene
+from sage.common.schemas import MemoryQuery, MemoryReply, SearchRequest
+from sage.common.transport import Transport, free_tcp_port, open_session
+from sage.evaluation.judge import distance_to_footprint, judge
+from sage.launcher import ProcessGroup, fleet_memory_env, run_args, service_env, start_router
+from sage.scenes.generator import generate_scene
+from sage.search_client import SearchClient
+from sage.services.sim.config import SimConfig
+from sage.services.sim.core import SimCore
+
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
+
+SCENE_SEED = 1
+SUCCESS_RADIUS_M = 1.0
+"""How near the memory node must be to the target's footprint, in robot1's map frame (the evaluation's
+success distance)."""
+ROBOT1_SERVICES = ("sim", "scorer", "detector", "coordinator")
+
+
+def _roomy_cells(sim: SimCore) -> list[tuple[float, float]]:
+    """Centres of navigable cells with room for the base and the planner's padding."""
+    gt, nav = sim.ground_truth, sim.config.navigation
+    roomy = gt.navigable & (
+        gt.clearance_m >= sim.config.base.radius_m + nav.lethal_padding_m + gt.grid.resolution_m
+    )
+    return [gt.grid.cell_center(int(iy), int(ix)) for iy, ix in zip(*np.nonzero(roomy), strict=True)]
+
+
+def _footprint_distance(sim: SimCore, category: str, xy: tuple[float, float]) -> float:
+    """Planar distance from ``xy`` to the footprint of the one ``category`` object (ground truth)."""
+    (target,) = sim.ground_truth.instances_of(category)
+    return distance_to_footprint(xy, target.footprint_xy)
+
+
+def _plan(scene: Scene) -> tuple[str, tuple[float, float, float], tuple[float, float, float]]:
+    """A target seen well from robot0's start and not at all from robot1's, which is 4 to 7 m away."""
+    sim = SimCore(scene, SimConfig(), seed=0)
+    cells = _roomy_cells(sim)
+    rng = np.random.default_rng(0)
+    counts: dict[str, int] = {}
+    for obj in scene.objects:
+        counts[obj.category] = counts.get(obj.category, 0) + 1
+    for obj in sorted(scene.objects, key=lambda o: o.id):
+        if counts[obj.category] != 1:  # one instance: the memory's best node is that object
+            continue
+        ox, oy = obj.pose.x_m, obj.pose.y_m
+        near = [c for c in cells if 1.2 <= math.dist(c, (ox, oy)) <= 2.5]
+        far = [c for c in cells if 4.0 <= math.dist(c, (ox, oy)) <= 7.0]
+        if not near or not far:
+            continue
+        views = []
+        for k in rng.permutation(len(near))[:25]:
+            x, y = near[k]
+            pose = (x, y, math.atan2(oy - y, ox - x))
+            views.append((sim.visible_pixels([obj.id], pose)[obj.id], pose))
+        pixels, start0 = max(views)
+        if pixels < 3000:
+            continue
+        for k in rng.permutation(len(far))[:25]:
+            x, y = far[k]
+            start1 = (x, y, math.atan2(y - oy, x - ox))  # facing away from the target
+            if sim.visible_pixels([obj.id], start1)[obj.id] == 0:
+                return obj.category, start0, start1
+    raise AssertionError(f"scene {SCENE_SEED} has no target with a clear view and a far start")
+
+
+def _memory_node(transport: Transport, prompt: str, group: ProcessGroup, timeout_s: float) -> MemoryReply:
+    """robot1's memory answer for ``prompt`` once it has a node (the memory integrates robot0's frames)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert not group.failed(), f"a process exited: {group.failed()}"
+        try:
+            reply = transport.call(
+                "memory/query", MemoryQuery(prompt=prompt, top_k=5), MemoryReply, timeout_s=5.0
+            )
+        except RpcError:
+            reply = None
+        if reply is not None and reply.nodes:
+            return reply
+        time.sleep(1.0)
+    raise AssertionError(f"the shared memory had no node for {prompt!r} after {timeout_s:.0f} s")
+
+
+def test_an_object_seen_by_robot0_is_found_by_robot1s_first_query(tmp_path: Path) -> None:
+    scene = generate_scene(SCENE_SEED)
+    save_scene(scene, tmp_path / "scene")
+    category, start0, start1 = _plan(scene)
+    router = f"tcp/127.0.0.1:{free_tcp_port()}"
+    logs = tmp_path / "logs"
+    sim_env = {env_prefix("sim") + "SCENE_DIR": str(tmp_path / "scene")}
+    group = start_router(router, "robot0", logs)
+    try:
+        group.start("memory", run_args("memory", None), fleet_memory_env(router, ["robot0", "robot1"]), logs)
+        for robot, start in (("robot0", start0), ("robot1", start1)):
+            env = service_env(
+                router, robot, "sim", sim_env | {env_prefix("sim") + "SIM__START_POSE": json.dumps(start)}
+            )
+            group.start(f"sim-{robot}", run_args("sim", None), env, logs)
+        for name in ROBOT1_SERVICES[1:]:
+            group.start(f"{name}-robot1", run_args(name, None), service_env(router, "robot1", name), logs)
+        session = open_session(ZenohConfig(mode="client", connect=[router]))
+        try:
+            robot1 = Transport(session, "robot1")
+            reply = _memory_node(robot1, category, group, timeout_s=180.0)
+            best = reply.nodes[0]
+            distance = _footprint_distance(SimCore(scene, SimConfig(), seed=0), category, best.position[:2])
+            assert distance <= SUCCESS_RADIUS_M, (category, best.position, distance)
+            assert best.origins == ["robot0"], best.origins  # robot1's own frames had none of it
+
+            result = SearchClient(robot1).run(
+                SearchRequest(prompt=category, time_limit_s=120.0),
+                start_timeout_s=120.0,
+                abort=lambda: _assert_alive(group),
+            )
+            sx, sy, _ = result.start_pose.position
+            fx, fy, _ = result.final_pose.position
+            verdict = judge(
+                SimCore(scene, SimConfig(), seed=0),
+                category,
+                category,
+                result.outcome,
+                result.reason,
+                (sx, sy, result.start_pose.yaw),
+                (fx, fy, result.final_pose.yaw),
+                result.path_length_m,
+                result.elapsed_s,
+            )
+            assert verdict.success, (result.outcome, result.reason, verdict.to_json())
+            robot1.close()
+        finally:
+            session.close()
+    finally:
+        group.stop()
+
+
+def _assert_alive(group: ProcessGroup) -> None:
+    assert not group.failed(), f"a process of the fleet exited: {group.failed()}"
