@@ -13,7 +13,9 @@ from __future__ import annotations
 import json
 import logging
 import multiprocessing
+import os
 import queue
+import sys
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -303,10 +305,17 @@ def _init_worker(records: Any) -> None:
 
 def _single_threaded_torch() -> None:
     """The pool supplies the parallelism; one torch thread per process also keeps the text encoder's
-    arithmetic the same whether episodes run here or in workers."""
-    import torch
+    arithmetic the same whether episodes run here or in workers.
 
-    torch.set_num_threads(1)
+    A torch this process imported already is set directly; otherwise ``OMP_NUM_THREADS`` sets it when
+    torch is first imported, if ever: a worker whose text vectors all come from the disk store never
+    imports it, and importing it only to set a thread count cost every worker 1.5 s.
+    """
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
+    else:
+        os.environ["OMP_NUM_THREADS"] = "1"
 
 
 def _work(task_json: str) -> str:
