@@ -47,6 +47,18 @@ def check_rigid(T: object, what: str) -> np.ndarray:
     return T
 
 
+def planar_transform(x_m: float, y_m: float, yaw_deg: float) -> np.ndarray:
+    """The 4x4 rigid transform of a planar pose (a robot map's place in a fleet's common frame, as
+    ``map_from_robot: [x_m, y_m, yaw_deg]`` configures it): a turn of ``yaw_deg`` about z, then
+    (x, y, 0)."""
+    yaw = math.radians(yaw_deg)
+    c, s = math.cos(yaw), math.sin(yaw)
+    T = np.eye(4)
+    T[:2, :2] = ((c, -s), (s, c))
+    T[:2, 3] = (x_m, y_m)
+    return T
+
+
 def camera_to_map(points_cam: np.ndarray, T_map_cam: np.ndarray) -> np.ndarray:
     """Apply ``T_map<-cam = [R t; 0 1]`` to (n, 3) points, dropping the homogeneous 1 (thesis eq. 23, 24).
 

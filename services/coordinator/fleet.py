@@ -22,6 +22,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from sage.common.config import StrictModel
+from sage.common.geometry.frames import planar_transform, rigid_inverse
 
 
 class FleetConfig(StrictModel):
@@ -75,28 +76,28 @@ class FleetConfig(StrictModel):
         return self
 
 
-@dataclass(frozen=True)
 class Alignment:
-    """A planar rigid transform from this robot's map frame to the fleet's common frame."""
+    """This robot's map frame in the fleet's common frame (:func:`planar_transform` of ``map_from_robot``,
+    the memory's rule for the same triple)."""
 
-    x_m: float = 0.0
-    y_m: float = 0.0
-    yaw_rad: float = 0.0
+    def __init__(self, x_m: float = 0.0, y_m: float = 0.0, yaw_deg: float = 0.0) -> None:
+        self._common_from_map = planar_transform(x_m, y_m, yaw_deg)
+        self._map_from_common = rigid_inverse(self._common_from_map)
 
     @classmethod
     def from_config(cls, config: FleetConfig) -> Alignment:
-        x, y, yaw_deg = config.map_from_robot
-        return cls(x, y, math.radians(yaw_deg))
+        return cls(*config.map_from_robot)
 
     def to_common(self, xyz: tuple[float, float, float]) -> tuple[float, float, float]:
-        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        x, y, z = xyz
-        return (self.x_m + c * x - s * y, self.y_m + s * x + c * y, z)
+        return _moved(self._common_from_map, xyz)
 
     def to_robot(self, xyz: tuple[float, float, float]) -> tuple[float, float, float]:
-        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        dx, dy = xyz[0] - self.x_m, xyz[1] - self.y_m
-        return (c * dx + s * dy, -s * dx + c * dy, xyz[2])
+        return _moved(self._map_from_common, xyz)
+
+
+def _moved(T: np.ndarray, xyz: tuple[float, float, float]) -> tuple[float, float, float]:
+    x, y, z = T[:3, :3] @ np.asarray(xyz, dtype=np.float64) + T[:3, 3]
+    return float(x), float(y), float(z)
 
 
 @dataclass(frozen=True)

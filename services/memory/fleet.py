@@ -23,6 +23,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from sage.common.config import StrictModel
+from sage.common.geometry.frames import planar_transform
 from sage.services.memory.origins import MAX_ORIGINS
 from sage.services.memory.results import QueryResult
 
@@ -69,16 +70,6 @@ class FleetConfig(StrictModel):
             if max(abs(transform[0]), abs(transform[1])) > 1e5:
                 raise ValueError(f"fleet.map_from_robot.{robot}: offsets beyond 100 km, got {transform}")
         return self
-
-
-def planar_transform(x_m: float, y_m: float, yaw_deg: float) -> np.ndarray:
-    """The 4x4 rigid transform of a planar pose: a turn of ``yaw_deg`` about z, then (x, y, 0)."""
-    yaw = math.radians(yaw_deg)
-    c, s = math.cos(yaw), math.sin(yaw)
-    T = np.eye(4)
-    T[:2, :2] = ((c, -s), (s, c))
-    T[:2, 3] = (x_m, y_m)
-    return T
 
 
 class FleetFrames:

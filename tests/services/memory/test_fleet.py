@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from sage.common.geometry.frames import planar_transform
 from sage.common.text_encoder import TextEncoder
 from sage.services.memory.adapter import MemoryServiceConfig
 from sage.services.memory.core import MemoryCore
 from sage.services.memory.embedding import MEMORY_BACKENDS
-from sage.services.memory.fleet import FleetConfig, FleetFrames, planar_transform
+from sage.services.memory.fleet import FleetConfig, FleetFrames
 from sage.services.memory.origins import OriginTable
 
 from .conftest import SyntheticRoom, survey_poses

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from sage.common.errors import ErrorCode, RpcError
+from sage.common.geometry.frames import planar_transform
 from sage.common.schemas import (
     CameraIntrinsics,
     Empty,
@@ -27,7 +28,6 @@ from sage.common.schemas import (
 from sage.common.transport import Transport
 from sage.scenes.generator import generate_scene
 from sage.services.memory.adapter import MemoryService, MemoryServiceConfig
-from sage.services.memory.fleet import planar_transform
 from sage.services.sim.config import SimConfig
 from sage.services.sim.core import SimCore
 
