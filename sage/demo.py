@@ -22,7 +22,7 @@ from sage.common.errors import RpcError
 from sage.common.scene import MeshData, Scene, save_scene
 from sage.common.schemas import Empty, ImageSet, PoseStamped, SearchRequest, SearchStatus
 from sage.common.transport import Transport, free_tcp_port, open_session
-from sage.evaluation.judge import QueryJudgement, judge
+from sage.evaluation.judge import QueryJudgement, judge_search
 from sage.evaluation.targets import TargetMapping, resolve_target, target_vocabulary
 from sage.launcher import start_stack
 from sage.scenes.drawing import save_top_down
@@ -207,19 +207,7 @@ def run_demo(
                 abort=lambda: _check_alive(group),
             )
             line.close()
-            sx, sy, _ = result.start_pose.position
-            fx, fy, _ = result.final_pose.position
-            verdict = judge(
-                ground_truth,
-                mappings[prompt],
-                prompt,
-                result.outcome,
-                result.reason,
-                (sx, sy, result.start_pose.yaw),
-                (fx, fy, result.final_pose.yaw),
-                result.path_length_m,
-                result.elapsed_s,
-            )
+            verdict = judge_search(result, mappings[prompt], ground_truth)
             wall_s = time.monotonic() - started
             print_fn(
                 f"{_verdict_line(verdict)}; {wall_s:.0f} s wall, {result.elapsed_s / max(wall_s, 1e-9):.1f}x real "

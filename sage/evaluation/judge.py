@@ -24,6 +24,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from sage.common.schemas import SearchResult
 from sage.runner import QueryRun
 from sage.services.sim.core import SimCore
 
@@ -182,6 +183,24 @@ def judge_run(
         run.sim_time_s,
         run.max_visible_px,
         min_visible_px,
+    )
+
+
+def judge_search(result: SearchResult, target: str | TargetMapping, sim: SimCore) -> QueryJudgement:
+    """:func:`judge` for a search the coordinator ran live (``search/result``, as ``sage demo`` and
+    the live tests see it); the robot's own visibility count is not known there."""
+    sx, sy, _ = result.start_pose.position
+    fx, fy, _ = result.final_pose.position
+    return judge(
+        sim,
+        target,
+        result.prompt,
+        result.outcome,
+        result.reason,
+        (sx, sy, result.start_pose.yaw),
+        (fx, fy, result.final_pose.yaw),
+        result.path_length_m,
+        result.elapsed_s,
     )
 
 

@@ -24,7 +24,7 @@ from sage.common.errors import RpcError
 from sage.common.scene import Scene, save_scene
 from sage.common.schemas import MemoryQuery, MemoryReply, SearchRequest
 from sage.common.transport import Transport, free_tcp_port, open_session
-from sage.evaluation.judge import distance_to_footprint, judge
+from sage.evaluation.judge import distance_to_footprint, judge_search
 from sage.launcher import ProcessGroup, fleet_memory_env, run_args, service_env, start_router
 from sage.scenes.generator import generate_scene
 from sage.search_client import SearchClient
@@ -135,19 +135,7 @@ def test_an_object_seen_by_robot0_is_found_by_robot1s_first_query(tmp_path: Path
                 start_timeout_s=120.0,
                 abort=lambda: _assert_alive(group),
             )
-            sx, sy, _ = result.start_pose.position
-            fx, fy, _ = result.final_pose.position
-            verdict = judge(
-                SimCore(scene, SimConfig(), seed=0),
-                category,
-                category,
-                result.outcome,
-                result.reason,
-                (sx, sy, result.start_pose.yaw),
-                (fx, fy, result.final_pose.yaw),
-                result.path_length_m,
-                result.elapsed_s,
-            )
+            verdict = judge_search(result, category, SimCore(scene, SimConfig(), seed=0))
             assert verdict.success, (result.outcome, result.reason, verdict.to_json())
             robot1.close()
         finally:

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from sage.evaluation.judge import MIN_VISIBLE_PX, judge, spl
+from sage.common.schemas import Pose, SearchResult
+from sage.evaluation.judge import MIN_VISIBLE_PX, judge, judge_search, spl
 from sage.evaluation.paths import any_angle_path
 from sage.evaluation.success_region import success_region
 from sage.services.sim.config import SimConfig
@@ -150,3 +151,18 @@ def test_each_instance_must_be_near_and_in_view() -> None:
     assert region.mask[sim.ground_truth.grid.to_cell(1.7, 1.7)]  # in front of the left bed
     verdict = judge(sim, "bed", "bed", "found", "", (2.0, 2.0, 0.0), (*spot, facing_left_bed), 2.0, 10.0)
     assert verdict.success_thesis and not verdict.success
+
+
+def test_a_live_search_result_is_judged_like_the_same_query_given_by_hand(corridor_sim: SimCore) -> None:
+    result = SearchResult(
+        task_id="t1",
+        prompt="bed",
+        outcome="found",
+        reason="confirmed",
+        start_pose=Pose(position=(1.0, 2.0, 0.0)),
+        final_pose=Pose(position=(5.2, 2.0, 0.0)),
+        path_length_m=5.0,
+        elapsed_s=20.0,
+    )
+    by_hand = judge(corridor_sim, "bed", "bed", "found", "confirmed", START, (5.2, 2.0, 0.0), 5.0, 20.0)
+    assert judge_search(result, "bed", corridor_sim) == by_hand
