@@ -88,7 +88,12 @@ def _plan(scene: Scene) -> tuple[str, tuple[float, float, float], tuple[float, f
 
 
 def _memory_node(transport: Transport, prompt: str, group: ProcessGroup, timeout_s: float) -> MemoryReply:
-    """robot1's memory answer for ``prompt`` once it has a node (the memory integrates robot0's frames)."""
+    """robot1's memory answer for ``prompt`` once its best node holds robot0's frames.
+
+    robot1's own frames reach the memory too (of other objects: robot1 faces away from the target), and
+    on a loaded machine they can be integrated before robot0's view of the target; until then the best
+    node is whatever robot1 saw. Waiting for robot0's contribution keeps the test about what it checks:
+    that robot0's object then answers robot1's query, in robot1's frame."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         assert not group.failed(), f"a process exited: {group.failed()}"
@@ -98,10 +103,10 @@ def _memory_node(transport: Transport, prompt: str, group: ProcessGroup, timeout
             )
         except RpcError:
             reply = None
-        if reply is not None and reply.nodes:
+        if reply is not None and reply.nodes and "robot0" in reply.nodes[0].origins:
             return reply
         time.sleep(1.0)
-    raise AssertionError(f"the shared memory had no node for {prompt!r} after {timeout_s:.0f} s")
+    raise AssertionError(f"the shared memory had no node of robot0's for {prompt!r} after {timeout_s:.0f} s")
 
 
 def test_an_object_seen_by_robot0_is_found_by_robot1s_first_query(tmp_path: Path) -> None:
