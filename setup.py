@@ -7,7 +7,7 @@ The subpackages are discovered in each folder, so a new one needs no entry here.
 
 from setuptools import find_packages, setup
 
-PACKAGE_DIRS = {"sage": "sage", "sage.common": "common", "sage.services": "services"}
+PACKAGE_DIRS = {"sage": "src/sage", "sage.common": "common", "sage.services": "services"}
 
 setup(
     package_dir=PACKAGE_DIRS,

@@ -46,7 +46,7 @@ RUN sed '/^open3d-cpu/d' requirements.txt > requirements-cuda.txt \
 FROM base AS wheel
 # The package as a wheel: setup.py maps common/ and services/ to sage/common and sage/services.
 COPY README.md setup.py ./
-COPY sage ./sage
+COPY src ./src
 COPY common ./common
 COPY services ./services
 RUN pip wheel --no-deps --wheel-dir /wheels .
@@ -61,7 +61,7 @@ LABEL org.opencontainers.image.title="sage" \
       org.opencontainers.image.version="${SAGE_VERSION}" \
       org.opencontainers.image.revision="${SAGE_REVISION}"
 # Only the installed wheel enters the image, not the source folders: in WORKDIR they would be imported in
-# its place by `python -m` (the sage/ folder lacks common/ and services/).
+# its place by `python -m` (the wheel is the one tree in which sage.common and sage.services sit inside sage).
 # --no-deps: the dependencies are in place (and the cuda variant swapped open3d-cpu for open3d).
 RUN --mount=type=bind,from=wheel,source=/wheels,target=/wheels pip install --no-deps /wheels/*.whl \
     && useradd --system --uid 10001 --create-home --home-dir /var/lib/sage sage \

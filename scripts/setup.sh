@@ -30,7 +30,7 @@ fi
 # sage/services are common/ and services/ (setup.py), as in a wheel, so that type checkers see what Python
 # imports. The links are made for the files present at install time: when a package file is added, moved
 # or removed (the second stamp, a hash of their names), the tree is made again, which takes seconds.
-package_files() { find sage common services -name __pycache__ -prune -o -type f -print | LC_ALL=C sort; }
+package_files() { find src/sage common services -name __pycache__ -prune -o -type f -print | LC_ALL=C sort; }
 stamp=".venv/.installed-$(cat pyproject.toml setup.py constraints.txt | sha256sum | cut -c1-16)"
 linked=".venv/.linked-$(package_files | sha256sum | cut -c1-16)"
 strict=(--no-build-isolation --config-settings editable_mode=strict)

@@ -7,9 +7,9 @@ scripts/install-test-tools.sh
 export HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1 MPLBACKEND=Agg YOLO_CONFIG_DIR="${YOLO_CONFIG_DIR:-$PWD/.venv/ultralytics}"
 echo "== ruff"; .venv/bin/ruff check . && .venv/bin/ruff format --check .
 echo "== mypy"; .venv/bin/mypy
-# The import contracts of pyproject.toml. lint-imports puts the folder it runs in first on sys.path, so it
-# runs in .venv: in the checkout root, the sage/ folder (without common/ and services/) would be `sage`.
-echo "== lint-imports"; (cd .venv && bin/lint-imports --config ../pyproject.toml --no-cache --no-logo)
+# The import contracts of pyproject.toml (the package is src/sage, so the checkout root holds no `sage` that
+# could shadow the installed one, which has sage.common and sage.services).
+echo "== lint-imports"; .venv/bin/lint-imports --no-cache --no-logo
 echo "== pytest"; .venv/bin/pytest "$@"
 echo "== eval smoke (harness end to end; throughput in episodes per hour)"
 smoke_dir="$(mktemp -d)"

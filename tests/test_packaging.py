@@ -22,7 +22,7 @@ import pytest
 import sage.common
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGE_DIRS = {"sage": "sage", "sage/common": "common", "sage/services": "services"}
+PACKAGE_DIRS = {"sage": "src/sage", "sage/common": "common", "sage/services": "services"}
 """Where each part of the installed tree comes from (setup.py's ``package_dir``, as paths)."""
 BUILD_FILES = ("pyproject.toml", "setup.py", "README.md")
 """What a build reads besides the package folders (the Dockerfile copies the same)."""
@@ -42,6 +42,16 @@ def shipped_files() -> set[str]:
 def test_the_package_folders_hold_no_links() -> None:
     links = [p for folder in PACKAGE_DIRS.values() for p in (ROOT / folder).rglob("*") if p.is_symlink()]
     assert links == []
+
+
+def test_the_checkout_root_does_not_shadow_the_package() -> None:
+    """Python and lint-imports put the working folder first on sys.path: run in the checkout root, they
+    must still import the installed ``sage`` (with sage.common and sage.services), so the package's own
+    folder is src/sage, not a top-level sage/."""
+    argv = [sys.executable, "-c", "import sage.common, sage.services, sage; print(sage.__file__)"]
+    result = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=60, check=False)
+    assert result.returncode == 0, result.stderr
+    assert not Path(result.stdout.strip()).is_relative_to(ROOT / "sage")
 
 
 def link_tree() -> Path:
@@ -117,7 +127,7 @@ def test_a_wheel_holds_the_package_and_runs_outside_the_checkout(tmp_path: Path)
     )
     assert Path(where.strip()).is_relative_to(site)
     listed = json.loads(_run([str(venv / "bin" / "sage"), "eval", "list", "--json"], away, env))
-    configs = {p.stem for p in (ROOT / "sage" / "evaluation" / "configs").glob("*.yaml")}
+    configs = {p.stem for p in (ROOT / "src" / "sage" / "evaluation" / "configs").glob("*.yaml")}
     assert {row["name"] for row in listed} == configs
     bare = subprocess.run(
         [str(python), "-c", "import common"], cwd=away, env=env, capture_output=True, check=False

@@ -142,7 +142,7 @@ def code_families() -> set[str]:
     same against the pages a running stack serves.
     """
     families = exported_families(generate_latest(ServiceMetrics("any", "any").registry).decode())
-    for folder in ("services", "common", "sage"):
+    for folder in ("services", "common", "src/sage"):
         for path in (REPO / folder).rglob("*.py"):
             for kind, name in SERVICE_METRIC.findall(path.read_text()):
                 families.add(name.removesuffix("_total") if kind == "count" else name)

@@ -1,6 +1,6 @@
 service: robot-double
 description: >-
-  The ROS 2 robot double (sage/ros2/robot_double.py): the built-in simulator published as a ROS 2 robot
+  The ROS 2 robot double (src/sage/ros2/robot_double.py): the built-in simulator published as a ROS 2 robot
   over Zenoh (rmw_zenoh or zenoh-bridge-ros2dds keys, CDR): colour and depth images, CameraInfo, /tf,
   /tf_static, /map, /odom, /clock, and Nav2's navigate_to_pose and spin actions on the simulated base.
   Its ROS topics and actions are configured below (topics.*), not listed as SAGE ports; the bridge
