@@ -113,6 +113,11 @@ class EvalConfig(StrictModel):
         default_factory=dict, description="dotted StackConfig overrides applied to every arm"
     )
     arms: list[ArmConfig] = Field(min_length=1)
+    reference_arm: str | None = Field(
+        default=None,
+        description="the arm every other is paired with in the report (a sweep's default value); "
+        "null: sage when the run has it, else the first arm",
+    )
     example_trajectories: int = Field(
         default=3, ge=0, le=50, description="top-down trajectory pictures in the report"
     )
@@ -143,6 +148,8 @@ class EvalConfig(StrictModel):
         duplicates = sorted({n for n in names if names.count(n) > 1})
         if duplicates:
             raise ValueError(f"arm names must be unique after expanding sweeps, repeated: {duplicates}")
+        if self.reference_arm is not None and self.reference_arm not in names:
+            raise ValueError(f"reference_arm {self.reference_arm!r} is not one of the arms {names}")
         if self.num_scenes is not None and self.num_scenes > len(SPLITS[self.split]):
             raise ValueError(
                 f"num_scenes {self.num_scenes} exceeds the {len(SPLITS[self.split])} scenes of split {self.split!r}"

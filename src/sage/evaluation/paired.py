@@ -151,16 +151,23 @@ def compare(
     )
 
 
-def reference_arm(arms: Sequence[str]) -> str:
-    """The arm the others are compared with: ``sage`` when the run has it, else the first configured arm."""
+def reference_arm(arms: Sequence[str], configured: str | None = None) -> str:
+    """The arm the others are compared with: the configured one (a sweep's default value), else ``sage``
+    when the run has it, else the first configured arm."""
     if not arms:
         raise ValueError("a run without arms has nothing to compare")
+    if configured is not None:
+        if configured not in arms:
+            raise ValueError(f"reference arm {configured!r} is not one of the run's arms {list(arms)}")
+        return configured
     return "sage" if "sage" in arms else arms[0]
 
 
-def paired_comparisons(arms: Mapping[str, Sequence[Record]]) -> list[PairedComparison]:
+def paired_comparisons(
+    arms: Mapping[str, Sequence[Record]], configured: str | None = None
+) -> list[PairedComparison]:
     """Every arm against the reference arm, in the run's arm order."""
-    reference = reference_arm(list(arms))
+    reference = reference_arm(list(arms), configured)
     return [compare(a, rs, reference, arms[reference]) for a, rs in arms.items() if a != reference]
 
 

@@ -89,11 +89,11 @@ def write_report(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict
 
     lines = _header(info, config, records)
     lines += _navigation(summaries, out)
-    paired_lines, paired = paired_section(arms, out)
+    paired_lines, paired = paired_section(arms, out, config.reference_arm)
     lines += paired_lines
     lines += _sweeps(config, summaries, out)
     lines += _failures(summaries, out)
-    changing_lines, changing = changing_homes_section(arms)
+    changing_lines, changing = changing_homes_section(arms, config.reference_arm)
     lines += changing_lines
     detection = _detection(perceiving, out) if perceiving else {}
     lines += detection.pop("lines", [])

@@ -22,11 +22,14 @@ FEW_EPISODES = 20
 """Below this many episodes the report warns that its bootstrap intervals understate the uncertainty."""
 
 
-def paired_section(arms: Mapping[str, Sequence[Record]], out: Path) -> tuple[list[str], dict[str, Any]]:
-    """Markdown lines and the JSON: the reference arm's name and, per arm, ``sr_ci`` and ``spl_ci``,
-    ``spl_by_query_position`` and (except for the reference) ``paired_to_reference``."""
-    reference = reference_arm(list(arms))
-    comparisons = {c.arm: c for c in paired_comparisons(arms)}
+def paired_section(
+    arms: Mapping[str, Sequence[Record]], out: Path, configured: str | None = None
+) -> tuple[list[str], dict[str, Any]]:
+    """Markdown lines and the JSON: the reference arm's name (``configured``, else :func:`reference_arm`'s
+    default) and, per arm, ``sr_ci`` and ``spl_ci``, ``spl_by_query_position`` and (except for the
+    reference) ``paired_to_reference``."""
+    reference = reference_arm(list(arms), configured)
+    comparisons = {c.arm: c for c in paired_comparisons(arms, reference)}
     positions = {a: spl_by_position(rs) for a, rs in arms.items()}
     per_arm: dict[str, Any] = {}
     lines = [

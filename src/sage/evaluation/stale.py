@@ -59,12 +59,15 @@ def stale_fields(
     return {"target_changed": bool(left), "stale_places": len(places), "stale_time_s": round(time_s, 3)}
 
 
-def changing_homes_section(arms: Mapping[str, Sequence[Record]]) -> tuple[list[str], dict[str, Any]]:
-    """Markdown lines and JSON for a run in changing homes; nothing for a run in static homes."""
+def changing_homes_section(
+    arms: Mapping[str, Sequence[Record]], configured: str | None = None
+) -> tuple[list[str], dict[str, Any]]:
+    """Markdown lines and JSON for a run in changing homes (differences paired with the reference arm,
+    ``configured`` or :func:`reference_arm`'s default); nothing for a run in static homes."""
     if not any("home_changes" in r for rs in arms.values() for r in rs):
         return [], {}
     changed = {a: [r for r in rs if r.get("target_changed")] for a, rs in arms.items()}
-    reference = reference_arm(list(arms))
+    reference = reference_arm(list(arms), configured)
     lines = [
         "## Changing homes: queries whose target was moved or removed",
         "",

@@ -87,6 +87,12 @@ def test_overrides_name_what_is_wrong(tmp_path: Path) -> None:
         load_eval_config("no-such-config")
     with pytest.raises(ValueError, match="oracle"):
         ArmConfig(name="o", policy="oracle", overrides={"coordinator.fusion.beta": 0.0})
+    unknown = tmp_path / "unknown_reference.yaml"
+    unknown.write_text(
+        "name: u\nreference_arm: s[beta=0.5]\narms:\n  - {name: s, sweep: {coordinator.fusion.beta: [0.0]}}\n"
+    )
+    with pytest.raises(ConfigError, match=r"reference_arm 's\[beta=0.5\]' is not one of the arms"):
+        load_eval_config(str(unknown))
 
 
 def test_command_line_overrides() -> None:

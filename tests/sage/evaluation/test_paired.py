@@ -76,6 +76,14 @@ def test_sage_is_the_reference_when_present() -> None:
     assert [c.arm for c in paired_comparisons(arms)] == ["vlfm"]
 
 
+def test_a_configured_reference_arm_replaces_the_default() -> None:
+    arms = {f"s[beta={b}]": [_record(f"s[beta={b}]", 1, 0, b > 0.5, 1.0)] for b in (0.0, 0.6)}
+    (c,) = paired_comparisons(arms, "s[beta=0.6]")
+    assert c.arm == "s[beta=0.0]" and c.reference == "s[beta=0.6]" and c.sr_difference.value == -1.0
+    with pytest.raises(ValueError, match="not one of the run's arms"):
+        reference_arm(list(arms), "s[beta=0.8]")
+
+
 def test_spl_by_position_averages_the_kth_query_of_every_episode() -> None:
     records = [_record("sage", s, q, True, 0.2 * q + 0.1 * s) for s in range(2) for q in range(3)]
     means = [i.value for i in spl_by_position(records)]

@@ -1,10 +1,10 @@
-# E1 (thesis 5.1): SAGE against the baselines, all in the same simulator.
-# Sized to run in about 30 minutes on 2 cores; the protocol scale is
-#   sage eval run --config e1 --set num_scenes=50 --set starts_per_scene=2 --set time_limit_s=300
+# E1 (thesis 5.1): SAGE against the baselines, all in the same simulator, at 200 queries per arm (40 test
+# scenes x 1 start x 5 queries; about 1.3 hours on 2 idle cores). A quick look: --set num_scenes=3.
+# The full protocol: --set num_scenes=50 --set starts_per_scene=2 --set time_limit_s=300
 name: e1
 description: "E1: SAGE vs nearest-frontier, VLFM, SAGE without memory, SAGE beta 0 / 1 and the ground-truth oracle"
 split: test
-num_scenes: 3
+num_scenes: 40
 starts_per_scene: 1
 queries_per_episode: 5
 time_limit_s: 120

@@ -8,8 +8,10 @@ starts_per_scene: 1
 queries_per_episode: 5
 time_limit_s: 120
 workers: 2
+reference_arm: "sage[beta=0.6]"  # the thesis's value: every other beta is paired with it
 stack:
   sim.raycast_threads: 1
+  sim.renderer: raster  # as the other experiments (docs/simulator.md, "Camera backends")
 arms:
   - name: sage
     sweep:
