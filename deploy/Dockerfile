@@ -46,7 +46,7 @@ RUN sed '/^open3d-cpu/d' requirements.txt > requirements-cuda.txt \
 FROM base AS wheel
 # The package as a wheel: setup.py maps common/ and services/ to sage/common and sage/services.
 COPY README.md setup.py ./
-COPY src ./src
+COPY src/sage ./src/sage
 COPY common ./common
 COPY services ./services
 RUN pip wheel --no-deps --wheel-dir /wheels .

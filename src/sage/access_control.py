@@ -24,7 +24,7 @@ import json
 import os
 import secrets
 from collections import defaultdict
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -54,42 +54,92 @@ under rmw_zenoh, ``<action>/_action/send_goal`` under zenoh-bridge-ros2dds): Nav
 robot, so through SAGE's router only the bridge may call them, as only the coordinator may call nav/**."""
 
 
-def _key(suffix: str) -> str:
-    return f"sage/*/{suffix}"
+FLEET_SHARED = ("memory", OPERATOR)
+"""Identities a fleet has once, whatever its size: the one memory every robot shares, and the people."""
 
 
-def owned_actions() -> dict[tuple[str, str], set[str]]:
-    """``(Zenoh message, key expression)`` to the identities that alone may send it."""
+def robot_identity(identity: str, robot: str) -> str:
+    """The identity of ``robot``'s own instance of a per-robot service in a fleet: ``coordinator@robot1``."""
+    return f"{identity}@{robot}"
+
+
+def fleet_identities(robots: Sequence[str], shared: Iterable[str] = FLEET_SHARED) -> tuple[str, ...]:
+    """Every identity of a fleet: ``shared`` ones once, every other one once per robot."""
+    once = tuple(i for i in IDENTITIES if i in set(shared))
+    return (*once, *(robot_identity(i, r) for r in robots for i in IDENTITIES if i not in once))
+
+
+def _key(suffix: str, robot: str = "*") -> str:
+    return f"sage/{robot}/{suffix}"
+
+
+def owned_actions(
+    robots: Sequence[str] = (), shared: Iterable[str] = FLEET_SHARED
+) -> dict[tuple[str, str], set[str]]:
+    """``(Zenoh message, key expression)`` to the identities that alone may send it.
+
+    Without ``robots``: one robot's stack, every identity once. With ``robots`` (a fleet on one router),
+    an identity not in ``shared`` is one per robot (:func:`robot_identity`), and each instance owns its
+    actions under its own robot's keys only: robot1's coordinator may claim goals as robot1 and drive
+    robot1, never robot0. The ``sage/*`` rule stays beside the per-robot ones, owned by all instances, so
+    a robot the ACL does not name is guarded too. ``shared`` identities own their actions for every robot.
+    """
+    shared = set(shared)
     owners: dict[tuple[str, str], set[str]] = defaultdict(set)
+
+    def own(message: str, suffix: str, identity: str) -> None:
+        owners[message, _key(suffix)].update(
+            [identity] if not robots or identity in shared else [robot_identity(identity, r) for r in robots]
+        )
+        for robot in robots:
+            owners[message, _key(suffix, robot)].add(
+                identity if identity in shared else robot_identity(identity, robot)
+            )
+
     for service, package in SERVICE_MANIFESTS.items():
         manifest = load_manifest(package)
         for port in manifest.outputs:
-            key = _key(port.key.removeprefix(KEY_PREFIX))
-            owners["put", key].add(service)
-            owners["declare_queryable", key].add(service)  # latched outputs answer late joiners' gets
+            suffix = port.key.removeprefix(KEY_PREFIX)
+            own("put", suffix, service)
+            own("declare_queryable", suffix, service)  # latched outputs answer late joiners' gets
         for rpc in manifest.queryables:
-            owners["declare_queryable", _key(rpc.key.removeprefix(KEY_PREFIX))].add(service)
-        owners["liveliness_token", _key(f"alive/{service}/**")].add(service)
-        owners["declare_queryable", _key(f"health/{service}/**")].add(service)
+            own("declare_queryable", rpc.key.removeprefix(KEY_PREFIX), service)
+        own("liveliness_token", f"alive/{service}/**", service)
+        own("declare_queryable", f"health/{service}/**", service)
     for call in COORDINATOR_CALLS:
-        owners["query", _key(call)].add("coordinator")
+        own("query", call, "coordinator")
     for call in OPERATOR_CALLS:
-        owners["query", _key(call)].add(OPERATOR)
+        own("query", call, OPERATOR)
     for call in BRIDGE_CALLS:
-        owners["query", _key(call)].add(ROBOT_BRIDGE)
-    owners["query", ROS_ACTIONS].add(ROBOT_BRIDGE)
-    return owners
+        own("query", call, ROBOT_BRIDGE)
+    bridges = [robot_identity(ROBOT_BRIDGE, r) for r in robots] if ROBOT_BRIDGE not in shared else []
+    owners["query", ROS_ACTIONS].update(bridges or [ROBOT_BRIDGE])
+    # a robot's rule that grants what the sage/* rule grants adds nothing
+    return {
+        (message, key): owning
+        for (message, key), owning in owners.items()
+        if not key.startswith("sage/")
+        or key.split("/", 2)[1] == "*"
+        or owning != owners[message, "sage/*/" + key.split("/", 2)[2]]
+    }
 
 
-def access_control(usernames: Mapping[str, str] | None = None) -> dict[str, Any]:
+def access_control(
+    usernames: Mapping[str, str] | None = None,
+    robots: Sequence[str] = (),
+    shared: Iterable[str] = FLEET_SHARED,
+) -> dict[str, Any]:
     """The ``access_control`` section of a router's config.
 
     ``usernames`` maps each identity that may connect to its Zenoh user name (default: every identity,
-    named as itself); an action is denied to every listed identity but its owners.
+    named as itself: :data:`IDENTITIES`, or a fleet's :func:`fleet_identities` when ``robots`` are
+    given); an action is denied to every listed identity but its owners (:func:`owned_actions`).
     """
-    users = dict(usernames) if usernames is not None else {i: i for i in IDENTITIES}
+    shared = tuple(shared)
+    identities = fleet_identities(robots, shared) if robots else IDENTITIES
+    users = dict(usernames) if usernames is not None else {i: i for i in identities}
     grouped: dict[tuple[frozenset[str], str], list[str]] = defaultdict(list)
-    for (message, key), owning in sorted(owned_actions().items()):
+    for (message, key), owning in sorted(owned_actions(robots, shared).items()):
         grouped[frozenset(owning), message].append(key)
     rules, subjects, policies = [], {}, []
     for (owners, message), keys in sorted(grouped.items(), key=lambda g: (sorted(g[0][0]), g[0][1])):
@@ -169,11 +219,18 @@ def write_credentials(folder: Path, identities: Iterable[str] = IDENTITIES) -> C
     return credentials
 
 
-def router_config(listen: list[str], credentials: Credentials, seen_at: Path | None = None) -> Path:
+def router_config(
+    listen: list[str],
+    credentials: Credentials,
+    seen_at: Path | None = None,
+    robots: Sequence[str] = (),
+    shared: Iterable[str] = FLEET_SHARED,
+) -> Path:
     """Write the router's Zenoh config with the dictionary and the ACL to ``router/router.json5``.
 
     ``seen_at``: where the router process finds the router folder, if not where it is written (the
-    compose router mounts it at /etc/sage/secrets). The file is JSON, which is valid JSON5.
+    compose router mounts it at /etc/sage/secrets). ``robots``, ``shared``: a fleet's ACL
+    (:func:`owned_actions`). The file is JSON, which is valid JSON5.
     """
     folder = credentials.router_folder if seen_at is None else seen_at
     config = {
@@ -181,7 +238,7 @@ def router_config(listen: list[str], credentials: Credentials, seen_at: Path | N
         "listen": {"endpoints": listen},
         "scouting": {"multicast": {"enabled": False}},
         "transport": {"auth": {"usrpwd": {"dictionary_file": str(folder / credentials.dictionary.name)}}},
-        "access_control": access_control(),
+        "access_control": access_control(robots=robots, shared=shared),
     }
     path = credentials.router_folder / "router.json5"
     _write_private(path, json.dumps(config, indent=2) + "\n")

@@ -4,13 +4,22 @@ from __future__ import annotations
 
 import json
 import stat
+import time
 from pathlib import Path
 
 import zenoh
 
-from sage.access_control import IDENTITIES, access_control, owned_actions, router_config, write_credentials
+from sage.access_control import (
+    IDENTITIES,
+    access_control,
+    fleet_identities,
+    owned_actions,
+    router_config,
+    write_credentials,
+)
+from sage.common.config import ZenohConfig
 from sage.common.manifest import load_manifest
-from sage.common.transport import free_tcp_port
+from sage.common.transport import free_tcp_port, zenoh_config
 
 
 def _denied_to(acl: dict, message: str, key: str) -> set[str]:
@@ -71,3 +80,60 @@ def test_a_containers_router_config_names_the_dictionary_where_it_is_mounted(tmp
     assert path == credentials.router_folder / "router.json5"
     dictionary = json.loads(path.read_text())["transport"]["auth"]["usrpwd"]["dictionary_file"]
     assert dictionary == "/etc/sage/secrets/users.txt"
+
+
+def test_a_fleets_acl_gives_each_robots_services_their_own_robots_keys_only() -> None:
+    robots = ("robot0", "robot1")
+    acl = access_control(robots=robots, shared=("memory", "operator", "sim"))
+    identities = set(fleet_identities(robots, ("memory", "operator", "sim")))
+    assert {"memory", "operator", "sim", "coordinator@robot0", "scorer@robot1"} <= identities
+    assert "coordinator" not in identities and "sim@robot0" not in identities
+    assert _denied_to(acl, "put", "sage/robot0/fleet/claim") == identities - {"coordinator@robot0"}
+    coordinators = {"coordinator@robot0", "coordinator@robot1"}
+    assert _denied_to(acl, "put", "sage/*/fleet/claim") == identities - coordinators  # robots not named
+    assert _denied_to(acl, "query", "sage/robot1/nav/**") == identities - {"coordinator@robot1"}
+    # the one simulated world publishes every robot's sensors; a robot's ROS 2 bridge only its own
+    assert _denied_to(acl, "put", "sage/robot0/sensors/rgbd") == identities - {"sim", "ros2-bridge@robot0"}
+    assert _denied_to(acl, "query", "sage/*/memory/clear") == identities - {"operator"}
+    assert access_control() == access_control(robots=())  # one robot's stack is unchanged
+
+
+def test_zenoh_holds_each_robots_coordinator_to_its_own_claims(tmp_path: Path) -> None:
+    """A real router with the fleet ACL: robot1's coordinator cannot claim goals as robot0."""
+    robots = ("robot0", "robot1")
+    credentials = write_credentials(tmp_path / "secrets", fleet_identities(robots))
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    router = zenoh.open(zenoh.Config.from_file(str(router_config([endpoint], credentials, robots=robots))))
+
+    def login(identity: str) -> zenoh.Session:
+        settings = ZenohConfig(
+            mode="client",
+            connect=[endpoint],
+            user=identity,
+            password_file=str(credentials.password_file(identity)),
+        )
+        return zenoh.open(zenoh_config(settings))
+
+    received: list[str] = []
+    sessions = [login("operator"), login("coordinator@robot1"), login("sim@robot0")]
+    operator, coordinator1, sim0 = sessions
+    try:
+        operator.declare_subscriber("sage/**", lambda sample: received.append(str(sample.key_expr)))
+        time.sleep(0.5)
+        for key in ("sage/robot0/fleet/claim", "sage/robot1/fleet/claim", "sage/robot9/fleet/claim"):
+            coordinator1.put(key, b"claim")
+        sim0.put("sage/robot0/state/pose", b"pose")
+        sim0.put("sage/robot1/state/pose", b"pose")
+        deadline = time.monotonic() + 5.0
+        while len(received) < 3 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.3)
+    finally:
+        for s in sessions:
+            s.close()
+        router.close()
+    assert sorted(received) == [
+        "sage/robot0/state/pose",
+        "sage/robot1/fleet/claim",
+        "sage/robot9/fleet/claim",
+    ]
