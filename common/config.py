@@ -12,11 +12,11 @@ from __future__ import annotations
 import os
 import socket
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import Annotated, Any, Literal, TypeVar
 
 import pydantic
 import yaml
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
 C = TypeVar("C", bound="ServiceSettings")
 
@@ -80,10 +80,15 @@ class StampLimits(StrictModel):
     )
 
 
+ROBOT_ID_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
+"""A robot id: one key chunk of ``sage/<robot>/...``, so no ``/``, ``*``, ``$`` or ``@``."""
+RobotId = Annotated[str, StringConstraints(pattern=ROBOT_ID_PATTERN)]
+
+
 class ServiceSettings(StrictModel):
     """What every service has: its robot, its instance name, its Zenoh session and its metrics port."""
 
-    robot_id: str = Field(default="robot0", pattern=r"^[A-Za-z0-9_-]{1,64}$")
+    robot_id: RobotId = "robot0"
     instance: str = Field(
         default_factory=lambda: f"{socket.gethostname()}-{os.getpid()}",
         pattern=r"^[A-Za-z0-9_.-]{1,128}$",

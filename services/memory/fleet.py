@@ -22,13 +22,10 @@ from dataclasses import replace
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from sage.common.config import StrictModel
+from sage.common.config import ROBOT_ID_PATTERN, StrictModel
 from sage.common.geometry.frames import planar_transform
 from sage.services.memory.origins import MAX_ORIGINS
 from sage.services.memory.results import QueryResult
-
-ROBOT_ID_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
-"""The pattern of a robot id (that of ``ServiceSettings.robot_id``)."""
 
 
 class FleetConfig(StrictModel):

@@ -5,6 +5,11 @@ at most ``time_scale`` times faster than the wall clock and never leads the scor
 newest results by more than ``pacing.max_lead_s``. Camera frames, the SLAM map and the base pose are
 published at their configured sim-time rates; every stamp is sim time. ``nav/goto`` and ``nav/spin`` start an action and reply when it ends, like Nav2's action
 servers; a new request preempts the running one, whose reply then says ``canceled``.
+
+With ``fleet.robots`` one process simulates several robots in one home on one clock
+(:mod:`.fleet`): each robot's frames, map and pose go out on its own ``sage/<robot>/...`` keys with
+its own header robot id and sequence numbers, and each answers its own ``nav/*`` requests
+(:class:`SimRobot`). With none it serves its ``robot_id`` alone, as a single robot.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from pydantic import Field
 from sage.common.config import ServiceSettings
 from sage.common.errors import ErrorCode, SageError
 from sage.common.frame_compression import compress_rgbd
+from sage.common.ports import Ports
 from sage.common.schemas import (
     Ack,
     CameraIntrinsics,
@@ -34,6 +40,8 @@ from sage.common.schemas import (
     RGBDFrame,
     SimTruthMsg,
 )
+from sage.services.sim.config import FleetConfig
+from sage.services.sim.core import SimCore
 from sage.services.sim.paced import PacedSimulation, SimRunSettings
 
 log = logging.getLogger(__name__)
@@ -58,6 +66,7 @@ class SimServiceConfig(SimRunSettings):
     nav_poll_s: float = Field(
         default=0.02, gt=0.0, le=1.0, description="how often a pending nav request checks its action"
     )
+    fleet: FleetConfig = Field(default_factory=FleetConfig)
 
 
 class SimService(PacedSimulation[SimServiceConfig]):
@@ -65,6 +74,9 @@ class SimService(PacedSimulation[SimServiceConfig]):
 
     name: ClassVar[str] = "sim"
     config_model: ClassVar[type[ServiceSettings]] = SimServiceConfig
+
+    def fleet_settings(self) -> FleetConfig:
+        return self.config.fleet
 
     def on_configure(self) -> None:
         cfg = self.config
@@ -75,9 +87,43 @@ class SimService(PacedSimulation[SimServiceConfig]):
         }
         scene = self.start_simulation(rates, self._publish_due_streams)
         cam = cfg.sim.camera
-        self._intrinsics = CameraIntrinsics.from_K(self.core.K, cam.width_px, cam.height_px)
+        intrinsics = CameraIntrinsics.from_K(self.core.K, cam.width_px, cam.height_px)
+        self._robots = [
+            SimRobot(self, robot, core, self.robot_ports(robot), intrinsics)
+            for robot, core in self.fleet.robots.items()
+        ]
+        log.info(
+            "sim: scene %s (%.0f m2, %d objects), robots %s",
+            scene.name,
+            scene.area_m2,
+            len(scene.objects),
+            ", ".join(self.fleet.robots),
+        )
+
+    def _publish_due_streams(self, _now_s: float, due: set[str]) -> None:
+        for robot in self._robots:
+            if "pose" in due:
+                robot.publish_pose()
+            if "camera" in due:
+                robot.publish_frame()
+            if "map" in due:
+                robot.publish_map()
+
+
+class SimRobot:
+    """One simulated robot's side of the service: its streams out and its navigation requests in."""
+
+    def __init__(
+        self, service: SimService, robot: str, core: SimCore, ports: Ports, intrinsics: CameraIntrinsics
+    ) -> None:
+        self.robot = robot
+        self.core = core
+        self._service = service
+        self._config = service.config
+        self._lock = service._lock
+        self._metrics = service.metrics
+        self._intrinsics = intrinsics
         self._seq = {"rgbd": 0, "occupancy": 0, "pose": 0}
-        ports = self.ports
         self._pub_rgbd = ports.publisher("rgbd")
         self._pub_compressed = ports.publisher("compressed")
         self._last_compressed_s = -math.inf
@@ -87,30 +133,19 @@ class SimService(PacedSimulation[SimServiceConfig]):
         ports.serve("spin", self._spin)
         ports.serve("cancel", self._cancel)
         self._requests: dict[str, int] = {}
-        log.info("sim: scene %s (%.0f m2, %d objects)", scene.name, scene.area_m2, len(scene.objects))
-
-    def _publish_due_streams(self, _now_s: float, due: set[str]) -> None:
-        if "pose" in due:
-            self._publish_pose()
-        if "camera" in due:
-            self._publish_frame()
-        if "map" in due:
-            self._publish_map()
 
     def _header(self, stream: str) -> Header:
         self._seq[stream] += 1
-        return Header(
-            robot_id=self.config.robot_id, frame_id="map", stamp_s=self.core.time_s, seq=self._seq[stream]
-        )
+        return Header(robot_id=self.robot, frame_id="map", stamp_s=self.core.time_s, seq=self._seq[stream])
 
     # -- streams ---------------------------------------------------------------------------------------
-    def _publish_frame(self) -> None:
-        with self._lock, self.metrics.stage("render"):
+    def publish_frame(self) -> None:
+        with self._lock, self._metrics.stage("render"):
             obs = self.core.render_rgbd()
             header = self._header("rgbd")
         truth = (
             SimTruthMsg(instance_ids=obs.instance_ids, categories=obs.categories, room_type=obs.room_type)
-            if self.config.publish_truth
+            if self._config.publish_truth
             else None
         )
         frame = RGBDFrame(
@@ -121,16 +156,16 @@ class SimService(PacedSimulation[SimServiceConfig]):
             depth=obs.depth,
             truth=truth,
         )
-        with self.metrics.stage("publish_rgbd"):
+        with self._metrics.stage("publish_rgbd"):
             self._pub_rgbd(frame)
-        rate = self.config.compressed_rate_hz
+        rate = self._config.compressed_rate_hz
         if rate > 0 and header.stamp_s - self._last_compressed_s >= 1.0 / rate - 1e-9:
             self._last_compressed_s = header.stamp_s
-            with self.metrics.stage("compress_rgbd"):
-                self._pub_compressed(compress_rgbd(frame, self.config.compressed_rgb_codec))
+            with self._metrics.stage("compress_rgbd"):
+                self._pub_compressed(compress_rgbd(frame, self._config.compressed_rgb_codec))
 
-    def _publish_map(self) -> None:
-        with self._lock, self.metrics.stage("map"):
+    def publish_map(self) -> None:
+        with self._lock, self._metrics.stage("map"):
             occ = self.core.occupancy()
             header = self._header("occupancy")
         self._pub_map(
@@ -139,7 +174,7 @@ class SimService(PacedSimulation[SimServiceConfig]):
             )
         )
 
-    def _publish_pose(self) -> None:
+    def publish_pose(self) -> None:
         with self._lock:
             x, y, yaw = self.core.base_pose()
             header = self._header("pose")
@@ -178,11 +213,11 @@ class SimService(PacedSimulation[SimServiceConfig]):
                 pose = self.core.base_pose()
             if status.done:
                 break
-            if self.stopping:
+            if self._service.stopping:
                 with self._lock:
                     status = self.core.cancel(action)
                 break
-            time.sleep(self.config.nav_poll_s)
+            time.sleep(self._config.nav_poll_s)
         if request_id:
             with self._lock:
                 self._requests.pop(request_id, None)

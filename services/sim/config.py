@@ -11,7 +11,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from sage.common.config import StrictModel
+from sage.common.config import RobotId, StrictModel
 
 Pose2D = tuple[float, float, float]
 RendererName = Literal["raycast", "raster"]
@@ -157,6 +157,51 @@ class GroundTruthConfig(_Section):
         description="floor coverings: the base drives over objects of these categories (they are still "
         "rendered, seen and searchable, never obstacles)",
     )
+
+
+MAX_FLEET_ROBOTS = 16
+"""The most robots one simulator serves (``sage up --robots`` starts at most this many)."""
+
+
+class FleetConfig(StrictModel):
+    """Several robots in one simulated home (:mod:`.fleet`): who they are, where they start, how the
+    others see them. With no robots listed the simulator serves its ``robot_id`` alone, as before."""
+
+    model_config = ConfigDict(allow_inf_nan=False)
+
+    robots: list[RobotId] = Field(
+        default_factory=list,
+        max_length=MAX_FLEET_ROBOTS,
+        description="robot ids one simulator serves, each on its own sage/<id>/... keys; empty: robot_id alone",
+    )
+    start_poses: dict[str, Pose2D] = Field(
+        default_factory=dict,
+        description="per robot id: (x_m, y_m, yaw_rad) at reset; robots not listed: seeded random",
+    )
+    start_separation_m: float = _f(
+        1.0, "least distance between the seeded start poses of two robots", gt=0.0, le=20.0
+    )
+    body_height_m: float = _f(
+        1.0, "height of the upright cylinder (the base's radius) that other robots see", gt=0.05, le=3.0
+    )
+    body_color_rgb: tuple[float, float, float] = Field(
+        default=(0.25, 0.25, 0.28), description="its colour in other robots' cameras (linear RGB in [0, 1])"
+    )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> FleetConfig:
+        duplicates = sorted({r for r in self.robots if self.robots.count(r) > 1})
+        if duplicates:
+            raise ValueError(f"fleet.robots lists {', '.join(duplicates)} more than once")
+        unknown = sorted(set(self.start_poses) - set(self.robots))
+        if unknown:
+            raise ValueError(
+                f"fleet.start_poses names {', '.join(unknown)}, not in fleet.robots "
+                f"({', '.join(self.robots) or 'empty'})"
+            )
+        if not all(0.0 <= c <= 1.0 for c in self.body_color_rgb):
+            raise ValueError(f"fleet.body_color_rgb is linear RGB in [0, 1], got {self.body_color_rgb}")
+        return self
 
 
 class SimConfig(StrictModel):

@@ -1,9 +1,10 @@
 """The simulator core: one scene, one robot, stepped on sim time (DESIGN.md section 5).
 
-:class:`SimCore` is what both the Zenoh adapter and the synchronous runner drive. It owns the ray
-caster (built once per scene), the camera (ray cast or rasterised: ``config.renderer``), the lidar and
-its log-odds mapper, the navigation actions and the ground truth. It reads no clock: time advances only
-through :meth:`SimCore.step`.
+:class:`SimCore` is what both the Zenoh adapter and the synchronous runner drive. It owns the robot's
+log-odds mapper, navigation actions, pose and random streams, and works in a
+:class:`~sage.services.sim.world.SimWorld`: the ray caster (built once per scene), the camera (ray cast
+or rasterised: ``config.renderer``), the lidar and the ground truth, which the robots of a fleet share
+(:mod:`.fleet`). It reads no clock: time advances only through :meth:`SimCore.step`.
 
 Per step the running action (goto or spin) produces velocity commands that move the base in
 sub-steps of at most ``base.control_period_s``; every sub-step is checked against the true geometry.
@@ -18,7 +19,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,7 +35,8 @@ from sage.services.sim.mapping import LogOddsMapper
 from sage.services.sim.navgrid import components
 from sage.services.sim.navigation import ActionStatus, Navigator
 from sage.services.sim.raycast import SceneRaycaster
-from sage.services.sim.render import CameraRenderer, RgbdRenderer, camera_pose
+from sage.services.sim.render import CameraRenderer, RenderedImages, camera_pose
+from sage.services.sim.world import Neighbours, SimWorld
 
 log = logging.getLogger(__name__)
 
@@ -93,6 +95,14 @@ def _number(name: str, value: object) -> float:
     return number
 
 
+def substeps(dt_s: float, control_period_s: float) -> tuple[float, int]:
+    """``dt_s`` checked, and how many equal sub-steps of at most ``control_period_s`` it takes."""
+    dt = _number("dt_s", dt_s)
+    if dt < 0.0:
+        raise ValueError(f"dt_s must not be negative, got {dt}")
+    return dt, max(1, math.ceil(dt / control_period_s - 1e-9)) if dt > 0 else 0
+
+
 def _timeout(value: object, default_s: float) -> float:
     if value is None:
         return default_s
@@ -102,37 +112,36 @@ def _timeout(value: object, default_s: float) -> float:
     return timeout
 
 
-def camera_renderer(raycaster: SceneRaycaster, config: SimConfig) -> CameraRenderer:
-    """The camera backend ``config.renderer`` names (the rasteriser's OpenGL is loaded only if chosen)."""
-    if config.renderer == "raster":
-        from sage.services.sim.raster import RasterRenderer
-
-        return RasterRenderer(raycaster, config.camera, threads=config.raycast_threads)
-    return RgbdRenderer(raycaster, config.camera)
-
-
 class SimCore:
     """The built-in simulator, deterministic for a scene, a config and a seed."""
 
     def __init__(
-        self, scene: Scene, config: SimConfig, seed: int, meshes: Mapping[str, MeshData] | None = None
+        self,
+        scene: Scene,
+        config: SimConfig,
+        seed: int,
+        meshes: Mapping[str, MeshData] | None = None,
+        *,
+        world: SimWorld | None = None,
+        robot_index: int = 0,
     ) -> None:
+        """``world`` and ``robot_index`` are a fleet's (:class:`~sage.services.sim.fleet.SimFleet`):
+        robot ``i > 0`` draws its random streams from the seed ``(seed, i)``, robot 0 from ``seed``, and
+        a robot given a world is placed and scanned by its fleet, not reset here."""
         if not isinstance(scene, Scene) or not isinstance(config, SimConfig):
             raise ValueError("SimCore needs a Scene and a SimConfig")
-        self.scene = scene
+        if world is not None and world.scene is not scene:
+            raise ValueError("a SimCore's world must be of its scene")
         self.config = config
         self.seed = int(seed)
-        self.meshes = meshes
-        self.raycaster = SceneRaycaster(scene, meshes, threads=config.raycast_threads)
-        self.renderer = camera_renderer(self.raycaster, config)
-        self.lidar = Lidar2D(self.raycaster, config.lidar)
-        self.ground_truth = GroundTruth(scene, config.ground_truth, config.base, meshes)
+        self.world = world if world is not None else SimWorld.build(scene, config, meshes)
+        self.neighbours: Neighbours | None = None
         lo, hi = scene.bounds_xy()
         self.map_grid = GridGeometry.covering(lo, hi, config.mapping.resolution_m, config.mapping.margin_m)
         self.mapper = LogOddsMapper(self.map_grid, config.mapping)
-        self._categories = {o.id: o.category for o in scene.objects}
+        entropy = self.seed if robot_index == 0 else [self.seed, int(robot_index)]
         start, self._depth_rng, self._lidar_rng, self._pose_rng = (
-            np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(4)
+            np.random.default_rng(s) for s in np.random.SeedSequence(entropy).spawn(4)
         )
         self._start_rng = start
         self._navigator = self._new_navigator()
@@ -141,25 +150,59 @@ class SimCore:
         self._path_length_m = 0.0
         self._trajectory: list[Pose2D] = []
         self._next_scan_s = math.inf
-        self.reset()
+        if world is None:
+            self.reset()
+
+    @property
+    def scene(self) -> Scene:
+        return self.world.scene
+
+    @property
+    def meshes(self) -> Mapping[str, MeshData] | None:
+        return self.world.meshes
+
+    @property
+    def raycaster(self) -> SceneRaycaster:
+        return self.world.raycaster
+
+    @property
+    def renderer(self) -> CameraRenderer:
+        return self.world.renderer
+
+    @property
+    def lidar(self) -> Lidar2D:
+        return self.world.lidar
+
+    @property
+    def ground_truth(self) -> GroundTruth:
+        return self.world.ground_truth
 
     # -- state ---------------------------------------------------------------------------------
 
     def reset(self, start_pose: Pose2D | None = None) -> None:
         """Start over: time 0, empty map, no action, base at ``start_pose``, the configured one or a
-        seeded random navigable pose; then one lidar scan so the map is not blank."""
+        seeded random navigable pose; then one lidar scan so the map is not blank. A robot of a fleet
+        starts over with its fleet (:meth:`SimFleet.reset <sage.services.sim.fleet.SimFleet.reset>`)."""
+        if self.neighbours is not None:
+            raise ValueError("this robot shares its world with a fleet: start over with SimFleet.reset")
         pose = start_pose if start_pose is not None else self.config.start_pose
-        if pose is None:
-            pose = self._random_pose()
-        else:
-            if len(pose) != 3:
-                raise ValueError(f"a start pose is (x_m, y_m, yaw_rad), got {pose!r}")
-            x, y, yaw = (_number(n, v) for n, v in zip(("x", "y", "yaw"), pose, strict=True))
-            if self.ground_truth.collides(x, y):
-                raise ValueError(
-                    f"start pose ({x:.2f}, {y:.2f}) puts the base inside an obstacle or outside the rooms"
-                )
-            pose = (x, y, wrap_angle(yaw))
+        self.place(self.random_pose() if pose is None else self.checked_pose(pose))
+        self.update_map()
+
+    def checked_pose(self, pose: Sequence[float]) -> Pose2D:
+        """``pose`` as ``(x, y, yaw)`` with the yaw wrapped; ValueError unless the base fits there."""
+        if len(pose) != 3:
+            raise ValueError(f"a start pose is (x_m, y_m, yaw_rad), got {pose!r}")
+        x, y, yaw = (_number(n, v) for n, v in zip(("x", "y", "yaw"), pose, strict=True))
+        if self.ground_truth.collides(x, y):
+            raise ValueError(
+                f"start pose ({x:.2f}, {y:.2f}) puts the base inside an obstacle or outside the rooms"
+            )
+        return (x, y, wrap_angle(yaw))
+
+    def place(self, pose: Pose2D) -> None:
+        """Start over at ``pose`` (checked): time 0, empty map, no action, and no scan yet (a fleet
+        scans once every robot stands)."""
         self._pose = pose
         self._time_s = 0.0
         self._path_length_m = 0.0
@@ -168,13 +211,13 @@ class SimCore:
         self._navigator = self._new_navigator()
         rate = self.config.mapping.rate_hz
         self._next_scan_s = 1.0 / rate if rate > 0 else math.inf
-        self.update_map()
 
     def _new_navigator(self) -> Navigator:
         return Navigator(self.config.navigation, self.config.base, self.map_grid, self.mapper)
 
-    def _random_pose(self) -> Pose2D:
-        """A navigable cell with room for the planner's safety padding, in the largest such region."""
+    def random_pose(self) -> Pose2D:
+        """A navigable cell with room for the planner's safety padding, in the largest such region
+        (the next draw of this robot's start stream)."""
         gt, nav = self.ground_truth, self.config.navigation
         roomy = gt.navigable & (
             gt.clearance_m >= self.config.base.radius_m + nav.lethal_padding_m + gt.grid.resolution_m
@@ -210,15 +253,17 @@ class SimCore:
 
     def step(self, dt_s: float) -> None:
         """Advance sim time by ``dt_s``: move the base under the running action, scan at the map rate."""
-        dt = _number("dt_s", dt_s)
-        if dt < 0.0:
-            raise ValueError(f"dt_s must not be negative, got {dt}")
-        n = max(1, math.ceil(dt / self.config.base.control_period_s - 1e-9)) if dt > 0 else 0
+        dt, n = substeps(dt_s, self.config.base.control_period_s)
         for _ in range(n):
-            self._substep(dt / n)
+            self.substep(dt / n)
+        self.end_step()
+
+    def end_step(self) -> None:
+        """Close a step: its last pose joins the trajectory."""
         self._trajectory.append(self._pose)
 
-    def _substep(self, dt: float) -> None:
+    def substep(self, dt: float) -> None:
+        """One sub-step of :meth:`step` (a fleet interleaves its robots' sub-steps on one clock)."""
         v, w = self._navigator.command(self._pose, self._time_s, dt)
         x, y, yaw = self._pose
         if abs(w) < 1e-9:
@@ -226,20 +271,35 @@ class SimCore:
         else:
             nx = x + v / w * (math.sin(yaw + w * dt) - math.sin(yaw))
             ny = y - v / w * (math.cos(yaw + w * dt) - math.cos(yaw))
-        bumped_at = None
+        bumped_at, lasting = None, True
         if v != 0.0 and self.ground_truth.collides(nx, ny):
             bumped_at = self.ground_truth.contact_point(nx, ny)
-            sx, sy = slide_along((x, y), (nx, ny), bumped_at)
-            free = math.hypot(sx - x, sy - y) > 1e-6 and not self.ground_truth.collides(sx, sy)
-            nx, ny = (sx, sy) if free else (x, y)
+            nx, ny = self._slide((x, y), (nx, ny), bumped_at)
+        robot_at = self.neighbours.contact_point(nx, ny) if v != 0.0 and self.neighbours is not None else None
+        if robot_at is not None:  # another robot moves on: a bump, but not one for the bump layer
+            nx, ny = self._slide((x, y), (nx, ny), robot_at)
+            if bumped_at is None:
+                bumped_at, lasting = robot_at, False
         moved = math.hypot(nx - x, ny - y)
         self._pose = (nx, ny, wrap_angle(yaw + w * dt))
         self._path_length_m += moved
         self._time_s += dt
-        self._navigator.on_motion(moved, bumped_at, self._time_s, self._pose)
+        self._navigator.on_motion(moved, bumped_at, self._time_s, self._pose, lasting=lasting)
         while self._time_s >= self._next_scan_s - 1e-9:
             self.update_map()
             self._next_scan_s += 1.0 / self.config.mapping.rate_hz
+
+    def _slide(
+        self, start: tuple[float, float], end: tuple[float, float], contact: tuple[float, float]
+    ) -> tuple[float, float]:
+        """Where a blocked move ends: slid along the obstacle if that is free, else where it started."""
+        sx, sy = slide_along(start, end, contact)
+        free = (
+            math.hypot(sx - start[0], sy - start[1]) > 1e-6
+            and not self.ground_truth.collides(sx, sy)
+            and (self.neighbours is None or self.neighbours.contact_point(sx, sy) is None)
+        )
+        return (sx, sy) if free else start
 
     def change_scene(self, scene: Scene) -> None:
         """Swap in the same home with objects moved, removed or added (:mod:`.home_changes`).
@@ -247,21 +307,12 @@ class SimCore:
         Ray caster, camera renderer, lidar and ground truth are rebuilt from ``scene``; pose, time, the
         running action and the robot's own map stay, so the robot finds out by looking. Raises
         ValueError, changing nothing, if rooms or walls differ or an object would stand on the robot.
+        The robots of a fleet share their world: it changes through
+        :meth:`SimFleet.change_scene <sage.services.sim.fleet.SimFleet.change_scene>`.
         """
-        if not isinstance(scene, Scene):
-            raise ValueError("change_scene needs a Scene")
-        if (scene.rooms, scene.walls, scene.doors) != (self.scene.rooms, self.scene.walls, self.scene.doors):
-            raise ValueError("a changed scene keeps the rooms, walls and doors; only objects change")
-        ground_truth = GroundTruth(scene, self.config.ground_truth, self.config.base, self.meshes)
-        x, y, _ = self._pose
-        if ground_truth.collides(x, y) and not self.ground_truth.collides(x, y):
-            raise ValueError(f"the changed scene puts an object on the robot at ({x:.2f}, {y:.2f})")
-        self.raycaster = SceneRaycaster(scene, self.meshes, threads=self.config.raycast_threads)
-        self.renderer = camera_renderer(self.raycaster, self.config)
-        self.lidar = Lidar2D(self.raycaster, self.config.lidar)
-        self.ground_truth = ground_truth
-        self.scene = scene
-        self._categories = {o.id: o.category for o in scene.objects}
+        if self.neighbours is not None:
+            raise ValueError("this robot shares its world with a fleet: change it with SimFleet.change_scene")
+        self.world = self.world.changed(scene, self.config, [self._pose[:2]])
 
     # -- sensors -------------------------------------------------------------------------------
 
@@ -281,9 +332,9 @@ class SimCore:
         room the camera stands in: a scorer looking from a hallway into a bedroom sees a bedroom.
         """
         T = self.camera_pose(base_pose)
-        images = self.renderer.render(T, self._depth_rng)
+        images = self._render(T, self._depth_rng)
         counts = np.bincount(images.instance_ids.ravel())
-        visible = {int(i): self._categories[int(i)] for i in np.flatnonzero(counts) if i != 0}
+        visible = {int(i): self.world.categories[int(i)] for i in np.flatnonzero(counts) if i != 0}
         return RGBDObservation(
             rgb=images.rgb,
             depth=images.depth,
@@ -295,9 +346,15 @@ class SimCore:
             categories=visible,
         )
 
+    def _render(self, T_map_cam: np.ndarray, noise: np.random.Generator | None = None) -> RenderedImages:
+        images = self.renderer.render(T_map_cam, noise)
+        return images if self.neighbours is None else self.neighbours.overlay(images, T_map_cam)
+
     def update_map(self) -> None:
         """One lidar scan into the log-odds mapper, at the (optionally noisy) pose the robot believes."""
         ranges = self.lidar.scan(self._pose, self._lidar_rng)
+        if self.neighbours is not None:
+            ranges = self.neighbours.scan(self._pose, self.lidar.angles, ranges)
         mapping = self.config.mapping
         x, y, yaw = self._pose
         if mapping.pose_noise_std_m > 0.0 or mapping.pose_noise_std_rad > 0.0:
@@ -360,5 +417,5 @@ class SimCore:
 
     def visible_pixels(self, instance_ids: Iterable[int], base_pose: Pose2D | None = None) -> dict[int, int]:
         """Pixels each instance covers in the camera image from ``base_pose`` (default: now)."""
-        images = self.renderer.render(self.camera_pose(base_pose))
+        images = self._render(self.camera_pose(base_pose))
         return visible_pixels(instance_ids, images.instance_ids)

@@ -114,3 +114,8 @@ config:
   compressed_rgb_codec: {default: png, description: 'png (lossless), jpeg or raw'}
   nav_poll_s: {default: 0.02, description: 'how often a pending nav request checks its action'}
 
+  fleet.robots: {default: [], description: 'robot ids one simulator serves in one home on one clock, each on its own sage/<id>/... keys; []: robot_id alone'}
+  fleet.start_poses: {default: {}, description: 'per robot id: (x_m, y_m, yaw_rad) at reset; robots not listed: seeded random'}
+  fleet.start_separation_m: {default: 1.0, description: 'least distance between the seeded start poses of two robots'}
+  fleet.body_height_m: {default: 1.0, description: 'height of the upright cylinder (the base''s radius) that other robots see'}
+  fleet.body_color_rgb: {default: [0.25, 0.25, 0.28], description: 'its colour in other robots'' cameras (linear RGB in [0, 1])'}

@@ -432,10 +432,13 @@ class Navigator:
         bumped_at: tuple[float, float] | None,
         now_s: float,
         pose: tuple[float, float, float],
+        lasting: bool = True,
     ) -> None:
         """Account a sub-step's motion: path length, the bump layer, and the timer that fails a stuck base.
 
-        ``bumped_at`` is the point the base ran into when true geometry stopped it (None: not blocked).
+        ``bumped_at`` is the point the base ran into when true geometry stopped it (None: not blocked);
+        ``lasting``: it stays there (marked in the bump layer), unlike another robot, which moves on and
+        which the lidar map shows while it is there.
         The timer runs from the first blocked sub-step until the base moves again; turning in place in
         between does not reset it, so a base that keeps turning and bumping still fails ``blocked``.
         """
@@ -448,7 +451,7 @@ class Navigator:
         if bumped_at is None:
             return
         cell = self.grid.to_cell(*bumped_at)
-        new_bump = self.grid.contains(*cell) and cell not in self._bumps
+        new_bump = lasting and self.grid.contains(*cell) and cell not in self._bumps
         if new_bump:
             self._bumps.add(cell)
         first = action.blocked_since_s is None

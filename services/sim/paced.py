@@ -6,6 +6,10 @@ stream (the scorer's, the detector's results) lags by more than ``pacing.max_lea
 a loaded machine then slows the robot down instead of blinding it. What each publishes when a stream
 falls due differs (SAGE messages, or ROS 2 ones), so a subclass names its streams' sim-time rates and
 the function that publishes them (:meth:`PacedSimulation.start_simulation`).
+
+The core is a :class:`~sage.services.sim.fleet.SimFleet`: one robot (the service's ``robot_id``)
+unless :meth:`PacedSimulation.fleet_settings` lists several, which then share the home and the clock.
+Each robot's followed streams are read on its own keys, and the clock holds while any robot's lag.
 """
 
 from __future__ import annotations
@@ -20,13 +24,14 @@ from pydantic import Field, model_validator
 
 from sage.common.config import ServiceSettings
 from sage.common.errors import ErrorCode, SageError
+from sage.common.ports import Ports
 from sage.common.scene import MeshData, Scene, load_meshes, load_scene, mesh_files
 from sage.common.schemas import Header, Message
 from sage.common.service import Service
 from sage.common.stamps import check_not_ahead
 from sage.services.sim.clock import ClockPacer, PacingConfig, SimTimer
-from sage.services.sim.config import SimConfig
-from sage.services.sim.core import SimCore
+from sage.services.sim.config import FleetConfig, SimConfig
+from sage.services.sim.fleet import SimFleet
 
 
 class SimRunSettings(ServiceSettings):
@@ -84,22 +89,42 @@ class PacedSimulation(Service[S]):
         scene = load_scene(scene_dir)
         return scene, load_meshes(scene, scene_dir) if mesh_files(scene) else None
 
+    def fleet_settings(self) -> FleetConfig:
+        """The robots this simulator serves and how they meet; the default: its ``robot_id`` alone."""
+        return FleetConfig()
+
+    def served_robots(self) -> tuple[str, ...]:
+        return tuple(self.fleet_settings().robots) or (self.config.robot_id,)
+
+    def robot_ports(self, robot: str) -> Ports:
+        """Robot ``robot``'s ports: under ``sage/<robot>/...``."""
+        return self.ports if robot == self.config.robot_id else self.ports.for_robot(robot)
+
     def start_simulation(
         self, rates_hz: dict[str, float], publish_due: Callable[[float, set[str]], None]
     ) -> Scene:
-        """Build the core on the scene and the pacer on the followed streams.
+        """Build the core on the scene and a pacer on each robot's followed streams.
 
         ``rates_hz``: each stream's sim-time publication rate; after each step ``publish_due(now_s,
         names)`` is called on the step thread, lock released, with the streams whose period passed.
+        ``self.core`` is the first robot's core (the only one's, unless a fleet is configured).
         """
         cfg = self.config
         scene, meshes = self.load_scene()
-        self.core = SimCore(scene, cfg.sim, cfg.seed, meshes)
+        robots = self.served_robots()
+        try:
+            self.fleet = SimFleet(scene, cfg.sim, cfg.seed, robots, self.fleet_settings(), meshes)
+        except ValueError as exc:
+            raise SageError(ErrorCode.INVALID, f"{self.name}: {exc}") from exc
+        self.core = self.fleet.robots[robots[0]]
         self._lock = threading.Lock()
-        self._pacer = ClockPacer(cfg.pacing)
-        for stream in cfg.pacing.follow:
-            self.ports.subscribe_configured(stream, functools.partial(self._on_followed, stream))
-            self._count_held(stream, 0.0)  # exported from the start, so dashboards see a zero
+        self._pacers = {robot: ClockPacer(cfg.pacing) for robot in robots}
+        for robot in robots:
+            for stream in cfg.pacing.follow:
+                self.robot_ports(robot).subscribe_configured(
+                    stream, functools.partial(self._on_followed, robot, stream)
+                )
+                self._count_held(self._stream_label(robot, stream), 0.0)  # dashboards see a zero
         self._held_by: list[str] = []
         self._timers = {name: SimTimer(rate) for name, rate in rates_hz.items()}
         self._publish_due = publish_due
@@ -111,10 +136,15 @@ class PacedSimulation(Service[S]):
     def health_detail(self) -> dict[str, object]:
         return {
             "scene": self.core.scene.name,
-            "sim_time_s": round(self.core.time_s, 2),
+            "robots": list(self.fleet.robots),
+            "sim_time_s": round(self.fleet.time_s, 2),
             "time_scale": self.config.time_scale,
             "clock_held_by": self._held_by,
         }
+
+    def _stream_label(self, robot: str, stream: str) -> str:
+        """A followed stream as health and metrics name it: ``robot/stream`` in a fleet."""
+        return stream if len(self._pacers) == 1 else f"{robot}/{stream}"
 
     def _count_held(self, stream: str, steps: float) -> None:
         self.metrics.count(
@@ -124,15 +154,16 @@ class PacedSimulation(Service[S]):
             stream=stream,
         )
 
-    def _on_followed(self, stream: str, msg: Message) -> None:
+    def _on_followed(self, robot: str, stream: str, msg: Message) -> None:
         header = getattr(msg, "header", None)
+        label = self._stream_label(robot, stream)
         if not isinstance(header, Header):
-            raise SageError(ErrorCode.INVALID, f"{msg.SCHEMA} on {stream} has no header to pace the clock by")
+            raise SageError(ErrorCode.INVALID, f"{msg.SCHEMA} on {label} has no header to pace the clock by")
         with self._lock:  # a result for a frame not yet rendered is a forgery: refused and counted
             stamp = check_not_ahead(
-                header.stamp_s, self.core.time_s, self.config.stamps.max_skew_s, f"{stream} stamp"
+                header.stamp_s, self.fleet.time_s, self.config.stamps.max_skew_s, f"{label} stamp"
             )
-            self._pacer.observe(stream, stamp, time.monotonic())
+            self._pacers[robot].observe(stream, stamp, time.monotonic())
 
     def _step(self) -> None:
         """Advance the clock unless the pacer holds it, then publish each stream whose sim-time period passed.
@@ -141,14 +172,19 @@ class PacedSimulation(Service[S]):
         come at their sim-time rate however slow the CPU is, as in the synchronous runner.
         """
         with self._lock:
-            self._held_by = self._pacer.holding(self.core.time_s, time.monotonic())
+            wall_s = time.monotonic()
+            self._held_by = [
+                self._stream_label(robot, stream)
+                for robot, pacer in self._pacers.items()
+                for stream in pacer.holding(self.fleet.time_s, wall_s)
+            ]
             for stream in self._held_by:
                 self._count_held(stream, 1.0)
             if self._held_by:
                 return
             with self.metrics.stage("step"):
-                self.core.step(self.config.time_scale / self.config.step_rate_hz)
-            now = self.core.time_s
+                self.fleet.step(self.config.time_scale / self.config.step_rate_hz)
+            now = self.fleet.time_s
             due = {name for name, timer in self._timers.items() if timer.due(now)}
         self.metrics.set_gauge("sage_sim_time_seconds", "simulated time since the sim started", now)
         self._publish_due(now, due)

@@ -11,8 +11,9 @@ The memory keeps its snapshots in a folder under the run directory unless its co
 ``sage up --no-snapshots``), so a restarted memory reloads what it had mapped.
 
 A fleet (``sage up --robots N``, :func:`start_fleet`) is one router, one memory serving every robot
-(``fleet.robots``, docs/memory.md "Fleet mode") and, per robot ``robot<i>``, the services of
-:data:`FLEET_SERVICES` under ``sage/robot<i>/...``, each simulator seeded ``i`` (its own start pose).
+(``fleet.robots``, docs/memory.md "Fleet mode"), one simulator in which every robot drives through the
+same home on one clock (``fleet.robots``, docs/simulator.md "Several robots") and, per robot
+``robot<i>``, the services of :data:`FLEET_SERVICES` under ``sage/robot<i>/...``.
 """
 
 from __future__ import annotations
@@ -32,9 +33,10 @@ from typing import Any
 
 import yaml
 
-from sage.access_control import Credentials, router_config
+from sage.access_control import OPERATOR, Credentials, robot_identity, router_config
 from sage.common.config import env_prefix, load_config
 from sage.services.coordinator.config import CoordinatorServiceConfig
+from sage.services.sim.config import MAX_FLEET_ROBOTS
 from sage.shared_quantities import check_shared_quantities
 
 log = logging.getLogger(__name__)
@@ -196,9 +198,14 @@ def start_stack(
 
 
 def start_router(
-    router: str, robot_id: str, log_dir: Path | None, credentials: Credentials | None = None
+    router: str,
+    robot_id: str,
+    log_dir: Path | None,
+    credentials: Credentials | None = None,
+    fleet: Sequence[str] = (),
 ) -> ProcessGroup:
-    """A process group with the router started and listening on ``router``."""
+    """A process group with the router started and listening on ``router``; with ``credentials``, it
+    enforces the stack's ACL (a fleet's, per robot, for the robots in ``fleet``)."""
     group = ProcessGroup()
     if log_dir is not None:
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -206,7 +213,8 @@ def start_router(
     env["SAGE_ROUTER__ZENOH__LISTEN"] = f'["{router}"]'
     env["SAGE_ROUTER__ROBOT_ID"] = robot_id
     if credentials is not None:
-        config = router_config([router], credentials)
+        shared = FLEET_IDENTITIES_SHARED if fleet else ()
+        config = router_config([router], credentials, robots=fleet, shared=shared)
         env["SAGE_ROUTER__ZENOH__CONFIG_FILE"] = str(config)
     group.start("router", ["router"], env, log_dir)
     wait_for_endpoint(router, group)
@@ -218,10 +226,12 @@ def run_args(name: str, config: Path | None) -> list[str]:
     return ["run", name] + (["--config", str(config)] if config else [])
 
 
-FLEET_SERVICES = ("sim", "scorer", "detector", "coordinator")
-"""What each robot of a fleet runs itself; the memory is one for all."""
-MAX_FLEET_ROBOTS = 16
-"""The most robots ``sage up --robots`` starts on one machine (each runs four processes)."""
+FLEET_SERVICES = ("scorer", "detector", "coordinator")
+"""What each robot of a fleet runs itself; the memory and the simulator are one for all."""
+FLEET_SHARED = ("memory", "sim")
+"""What one process runs for every robot of a fleet (``fleet.robots`` in its config)."""
+FLEET_IDENTITIES_SHARED = (*FLEET_SHARED, OPERATOR)
+"""The identities of a fleet on one router that are one for all robots (:func:`fleet_identities`)."""
 
 
 def fleet_robot_ids(count: int) -> list[str]:
@@ -231,13 +241,58 @@ def fleet_robot_ids(count: int) -> list[str]:
     return [f"robot{i}" for i in range(count)]
 
 
+def fleet_env(
+    name: str, router: str, robots: Sequence[str], extra: dict[str, str] | None = None
+) -> dict[str, str]:
+    """The environment of service ``name`` shared by ``robots`` (its own robot id: the first)."""
+    env = service_env(router, robots[0], name, extra)
+    env[env_prefix(name) + "FLEET__ROBOTS"] = json.dumps(list(robots))
+    return env
+
+
 def fleet_memory_env(
     router: str, robots: Sequence[str], extra: dict[str, str] | None = None
 ) -> dict[str, str]:
     """The environment of a memory shared by ``robots`` (its own robot id: the first, the admin)."""
-    env = service_env(router, robots[0], "memory", extra)
-    env[env_prefix("memory") + "FLEET__ROBOTS"] = json.dumps(list(robots))
-    return env
+    return fleet_env("memory", router, robots, extra)
+
+
+def fleet_envs(
+    robots: Sequence[str],
+    router: str,
+    files: dict[str, Path | None],
+    extra_env: dict[str, str] | None = None,
+    snapshot_dir: Path | None = None,
+    credentials: Credentials | None = None,
+) -> dict[str, tuple[str, dict[str, str]]]:
+    """The service and environment of every process of :func:`start_fleet`, by process name
+    (``memory``, ``sim``, ``coordinator-robot1``), checked (:func:`check_stack_configs`) before
+    anything starts.
+
+    With ``credentials`` the memory and the simulator log in as themselves and each robot's services
+    as that robot's own identities (``coordinator@robot1``, :func:`sage.access_control.robot_identity`).
+    """
+    shared = {name: fleet_env(name, router, robots, extra_env) for name in FLEET_SHARED}
+    if snapshot_dir is not None:
+        default_setting(
+            shared["memory"], files["memory"], "memory", "snapshot.directory", str(snapshot_dir.resolve())
+        )
+    if credentials is not None:
+        for name, env in shared.items():
+            env.update(credentials.env(name, env_prefix(name)))
+    processes = {name: (name, env) for name, env in shared.items()}
+    for robot in robots:
+        own = {name: service_env(router, robot, name, extra_env) for name in FLEET_SERVICES}
+        # the robots split the search and end it together (docs/concepts.md, "Coordinated search")
+        default_setting(
+            own["coordinator"], files["coordinator"], "coordinator", "coordinator.fleet.enabled", "true"
+        )
+        check_stack_configs(files, {**own, "sim": shared["sim"]})
+        for name, env in own.items():
+            if credentials is not None:
+                env.update(credentials.env(robot_identity(name, robot), env_prefix(name)))
+            processes[f"{name}-{robot}"] = (name, env)
+    return processes
 
 
 def start_fleet(
@@ -247,36 +302,25 @@ def start_fleet(
     log_dir: Path | None = None,
     extra_env: dict[str, str] | None = None,
     snapshot_dir: Path | None = None,
+    credentials: Credentials | None = None,
 ) -> ProcessGroup:
-    """The router, one memory shared by ``count`` robots, and each robot's :data:`FLEET_SERVICES`.
+    """The router, one memory and one simulator shared by ``count`` robots, and each robot's
+    :data:`FLEET_SERVICES`.
 
-    Processes are named ``memory`` and ``SERVICE-robot<i>`` (their log files too). Robot ``i``'s
-    simulator is seeded ``i`` unless the environment seeds it, so the robots start at different poses
-    of the same home; their maps all are the simulator's world frame, so the memory's alignment
-    transforms stay the identity unless ``config_dir/memory.yaml`` says otherwise.
+    Processes are named ``memory``, ``sim`` and ``SERVICE-robot<i>`` (their log files too). The
+    simulator drives every robot through the same home on one clock, each from its own seeded start
+    pose, and each sees the others as obstacles; their maps all are the simulator's world frame, so the
+    memory's alignment transforms stay the identity unless ``config_dir/memory.yaml`` says otherwise.
+    With ``credentials`` (written for :func:`sage.access_control.fleet_identities` of the same robots
+    and :data:`FLEET_IDENTITIES_SHARED`), the router enforces the fleet's ACL: each robot's services own
+    their actions under their robot's keys only (:func:`sage.access_control.owned_actions`).
     """
     robots = fleet_robot_ids(count)
-    files = {name: config_file(config_dir, name) for name in ("memory", *FLEET_SERVICES)}
-    memory_env = fleet_memory_env(router, robots, extra_env)
-    if snapshot_dir is not None:
-        default_setting(
-            memory_env, files["memory"], "memory", "snapshot.directory", str(snapshot_dir.resolve())
-        )
-    robot_envs = []
-    for i, robot in enumerate(robots):
-        envs = {name: service_env(router, robot, name, extra_env) for name in FLEET_SERVICES}
-        envs["sim"].setdefault(env_prefix("sim") + "SEED", str(i))
-        # the robots split the search and end it together (docs/concepts.md, "Coordinated search")
-        default_setting(
-            envs["coordinator"], files["coordinator"], "coordinator", "coordinator.fleet.enabled", "true"
-        )
-        check_stack_configs(files, envs)
-        robot_envs.append(envs)
-    group = start_router(router, robots[0], log_dir)
-    group.start("memory", run_args("memory", files["memory"]), memory_env, log_dir)
-    for robot, envs in zip(robots, robot_envs, strict=True):
-        for name in FLEET_SERVICES:
-            group.start(f"{name}-{robot}", run_args(name, files[name]), envs[name], log_dir)
+    files = {name: config_file(config_dir, name) for name in (*FLEET_SHARED, *FLEET_SERVICES)}
+    processes = fleet_envs(robots, router, files, extra_env, snapshot_dir, credentials)
+    group = start_router(router, robots[0], log_dir, credentials, robots)
+    for process, (service, env) in processes.items():
+        group.start(process, run_args(service, files[service]), env, log_dir)
     return group
 
 

@@ -23,6 +23,10 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
         "a 640x480 RGB-D frame between processes: our codec against raw Zenoh",
     ),
     "sim": ("sage.bench.sim", "simulator: rendering rate, scene generation, sim-time speed"),
+    "fleet-sim": (
+        "sage.bench.fleet_sim",
+        "several robots in one simulator: seeing the others, lock-step loop",
+    ),
     "perception": ("sage.bench.perception", "per-frame latency of every scorer and detector backend"),
     "memory": ("sage.bench.memory", "memory: integration rate, query latency by size, bytes per block"),
     "coordinator": ("sage.bench.coordinator", "one coordinator cycle on a 1000x1000 map"),

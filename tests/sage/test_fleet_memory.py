@@ -1,7 +1,9 @@
 """Two robots share one memory over real Zenoh processes: what robot0 saw, robot1 finds from memory alone.
 
-One router, one memory serving ``robot0`` and ``robot1`` (``fleet.robots``), and two simulator
-processes of the same generated home: robot0 stands where it sees the target, robot1 starts several
+One router with the fleet's access control (every process logs in as its own identity: the memory and
+the simulator as themselves, robot1's services as ``scorer@robot1`` and so on, the test as the
+operator), one memory serving ``robot0`` and ``robot1`` (``fleet.robots``), and one simulator driving
+both robots through one generated home: robot0 stands where it sees the target, robot1 starts several
 metres away with the target out of view, with its own scorer, detector and coordinator. Before robot1
 has seen anything of the target, its query on ``sage/robot1/memory/query`` returns a node of the target
 built from robot0's keyframes only; then robot1's search, whose first memory query gives the same
@@ -19,13 +21,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sage.access_control import fleet_identities, robot_identity, write_credentials
 from sage.common.config import ZenohConfig, env_prefix
 from sage.common.errors import RpcError
 from sage.common.scene import Scene, save_scene
 from sage.common.schemas import MemoryQuery, MemoryReply, SearchRequest
 from sage.common.transport import Transport, free_tcp_port, open_session
 from sage.evaluation.judge import distance_to_footprint, judge_search
-from sage.launcher import ProcessGroup, fleet_memory_env, run_args, service_env, start_router
+from sage.launcher import (
+    FLEET_IDENTITIES_SHARED,
+    ProcessGroup,
+    fleet_env,
+    run_args,
+    service_env,
+    start_router,
+)
 from sage.scenes.generator import generate_scene
 from sage.search_client import SearchClient
 from sage.services.sim.config import SimConfig
@@ -37,7 +47,8 @@ SCENE_SEED = 1
 SUCCESS_RADIUS_M = 1.0
 """How near the memory node must be to the target's footprint, in robot1's map frame (the evaluation's
 success distance)."""
-ROBOT1_SERVICES = ("sim", "scorer", "detector", "coordinator")
+ROBOTS = ["robot0", "robot1"]
+ROBOT1_SERVICES = ("scorer", "detector", "coordinator")
 
 
 def _roomy_cells(sim: SimCore) -> list[tuple[float, float]]:
@@ -115,18 +126,24 @@ def test_an_object_seen_by_robot0_is_found_by_robot1s_first_query(tmp_path: Path
     category, start0, start1 = _plan(scene)
     router = f"tcp/127.0.0.1:{free_tcp_port()}"
     logs = tmp_path / "logs"
-    sim_env = {env_prefix("sim") + "SCENE_DIR": str(tmp_path / "scene")}
-    group = start_router(router, "robot0", logs)
+    credentials = write_credentials(tmp_path / "secrets", fleet_identities(ROBOTS, FLEET_IDENTITIES_SHARED))
+    sim_env = fleet_env("sim", router, ROBOTS, credentials.env("sim", env_prefix("sim")))
+    sim_env[env_prefix("sim") + "SCENE_DIR"] = str(tmp_path / "scene")
+    sim_env[env_prefix("sim") + "FLEET__START_POSES"] = json.dumps({"robot0": start0, "robot1": start1})
+    memory_env = fleet_env("memory", router, ROBOTS, credentials.env("memory", env_prefix("memory")))
+    group = start_router(router, "robot0", logs, credentials, ROBOTS)
     try:
-        group.start("memory", run_args("memory", None), fleet_memory_env(router, ["robot0", "robot1"]), logs)
-        for robot, start in (("robot0", start0), ("robot1", start1)):
-            env = service_env(
-                router, robot, "sim", sim_env | {env_prefix("sim") + "SIM__START_POSE": json.dumps(start)}
+        group.start("memory", run_args("memory", None), memory_env, logs)
+        group.start("sim", run_args("sim", None), sim_env, logs)
+        for name in ROBOT1_SERVICES:
+            own = credentials.env(robot_identity(name, "robot1"), env_prefix(name))
+            group.start(
+                f"{name}-robot1", run_args(name, None), service_env(router, "robot1", name, own), logs
             )
-            group.start(f"sim-{robot}", run_args("sim", None), env, logs)
-        for name in ROBOT1_SERVICES[1:]:
-            group.start(f"{name}-robot1", run_args(name, None), service_env(router, "robot1", name), logs)
-        session = open_session(ZenohConfig(mode="client", connect=[router]))
+        operator = credentials.password_file("operator")
+        session = open_session(
+            ZenohConfig(mode="client", connect=[router], user="operator", password_file=str(operator))
+        )
         try:
             robot1 = Transport(session, "robot1")
             reply = _memory_node(robot1, category, group, timeout_s=180.0)

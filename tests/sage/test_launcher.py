@@ -10,16 +10,20 @@ from pathlib import Path
 
 import pytest
 
+from sage.access_control import fleet_identities, write_credentials
 from sage.cli import main
 from sage.common.config import load_config
 from sage.common.transport import free_tcp_port
 from sage.launcher import (
+    FLEET_IDENTITIES_SHARED,
     ProcessGroup,
     RestartPolicy,
     default_setting,
+    fleet_envs,
     fleet_memory_env,
     fleet_robot_ids,
 )
+from sage.services.coordinator.adapter import CoordinatorServiceConfig
 from sage.services.memory.adapter import MemoryServiceConfig
 
 SNAPSHOT_ENV = "SAGE_MEMORY__SNAPSHOT__DIRECTORY"
@@ -105,13 +109,31 @@ def test_a_fleets_memory_serves_every_robot_and_answers_to_the_first() -> None:
             fleet_robot_ids(count)
 
 
+def test_a_secured_fleet_logs_each_robots_services_in_as_that_robots_own_identities(tmp_path: Path) -> None:
+    robots = fleet_robot_ids(2)
+    credentials = write_credentials(tmp_path, fleet_identities(robots, FLEET_IDENTITIES_SHARED))
+    files: dict[str, Path | None] = dict.fromkeys(("memory", "sim", "scorer", "detector", "coordinator"))
+    processes = fleet_envs(robots, "tcp/127.0.0.1:7447", files, credentials=credentials)
+    assert sorted(processes) == sorted(
+        ["memory", "sim", *(f"{s}-{r}" for r in robots for s in ("scorer", "detector", "coordinator"))]
+    )
+    service, env = processes["coordinator-robot1"]
+    config = load_config(CoordinatorServiceConfig, "coordinator", environ=env)
+    assert service == "coordinator" and config.robot_id == "robot1" and config.zenoh.user == "coordinator@robot1"
+    assert config.coordinator.fleet.enabled
+    assert Path(str(config.zenoh.password_file)).read_text() == credentials.password_file(
+        "coordinator@robot1"
+    ).read_text()
+    assert processes["sim"][1]["SAGE_SIM__ZENOH__USER"] == "sim"
+    assert processes["memory"][1]["SAGE_MEMORY__ZENOH__USER"] == "memory"
+
+
 @pytest.mark.parametrize(
     "argv",
     [
         ["up", "--robots", "2", "sim"],
         ["up", "--robots", "2", "--robot", "robotA"],
         ["up", "--robots", "0"],
-        ["up", "--robots", "2", "--router", "tcp/192.0.2.1:7447"],
     ],
 )
 def test_sage_up_refuses_a_fleet_it_cannot_start(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:

@@ -26,8 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="a fleet: one memory shared by robot0..robotN-1 and, per robot, sim, scorer, detector and "
-        "coordinator (docs/operations.md, Running a fleet); not with SERVICES or --robot",
+        help="a fleet: one memory and one sim shared by robot0..robotN-1 and, per robot, scorer, detector "
+        "and coordinator (docs/operations.md, Running a fleet); not with SERVICES or --robot",
     )
     parser.add_argument(
         "--config-dir", help="folder with SERVICE.yaml config files (default: the built-in defaults)"
@@ -67,7 +67,13 @@ def is_loopback(endpoint: str) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sage.launcher import MAX_FLEET_ROBOTS, start_fleet, start_stack
+    from sage.launcher import (
+        FLEET_IDENTITIES_SHARED,
+        MAX_FLEET_ROBOTS,
+        fleet_robot_ids,
+        start_fleet,
+        start_stack,
+    )
 
     fleet = args.robots is not None
     if fleet and (args.robot is not None or args.services != DEFAULT_SERVICES):
@@ -81,22 +87,22 @@ def run(args: argparse.Namespace) -> int:
     if log_dir:
         log_dir.mkdir(parents=True, exist_ok=True)
     config_dir = Path(args.config_dir) if args.config_dir else None
-    from sage.access_control import write_credentials
+    from sage.access_control import IDENTITIES, fleet_identities, write_credentials
 
     snapshot_dir = None if args.no_snapshots else Path(args.run_dir) / "memory"
     secured = args.access_control or not is_loopback(args.router)
-    if fleet and secured:
-        print(
-            "sage up: --robots runs on a loopback router without access control; for a fleet across "
-            "machines start one stack per robot (docs/operations.md, Running a fleet)",
-            file=sys.stderr,
-        )
-        return ExitCode.USAGE
-    credentials = write_credentials(Path(args.run_dir) / "secrets") if secured else None
+    identities = (
+        fleet_identities(fleet_robot_ids(args.robots), FLEET_IDENTITIES_SHARED) if fleet else IDENTITIES
+    )
+    credentials = write_credentials(Path(args.run_dir) / "secrets", identities) if secured else None
     if fleet:
-        group = start_fleet(args.robots, args.router, config_dir, log_dir, snapshot_dir=snapshot_dir)
+        group = start_fleet(
+            args.robots, args.router, config_dir, log_dir, snapshot_dir=snapshot_dir, credentials=credentials
+        )
         last = f"robot{args.robots - 1}"
-        started = f"one memory shared by robot0..{last} and each robot's sim, scorer, detector, coordinator"
+        started = (
+            f"one memory and one sim shared by robot0..{last}, each robot's scorer, detector, coordinator"
+        )
     else:
         group = start_stack(
             args.services,

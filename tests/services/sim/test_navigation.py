@@ -164,3 +164,15 @@ def test_a_bump_marks_the_map_for_later_plans_and_replans_at_once() -> None:
     passing = follower.path[np.abs(follower.path[:, 0] - 2.0) < 0.1]
     assert passing.size and (np.abs(passing[:, 1] - 2.0) >= BASE.radius_m).all()  # it goes around the bump
     assert nav.status(action).state == "running"
+
+
+def test_a_bump_into_another_robot_replans_but_marks_nothing() -> None:
+    """Another robot moves on: the map its lidar builds shows it, the bump layer must not keep it."""
+    nav = Navigator(NAV, BASE, GRID, FakeMap(walled()))
+    action = nav.goto((5.0, 2.0), None, 60.0, 0.0, (1.0, 2.0, 0.0))
+    planned = nav._actions[action].planned_s
+    nav.on_motion(0.0, (2.0, 2.0), 0.1, (1.8, 2.0, 0.0), lasting=False)
+    assert nav.occupancy()[GRID.to_cell(2.0, 2.0)] == FREE
+    assert nav._actions[action].planned_s == 0.1 != planned  # replanned at once all the same
+    nav.on_motion(0.0, (2.0, 2.0), 0.1 + NAV.blocked_timeout_s, (1.8, 2.0, 0.0), lasting=False)
+    assert nav.status(action).reason == "blocked"  # a robot that never moves away still fails the goal
