@@ -119,11 +119,14 @@ def test_a_secured_fleet_logs_each_robots_services_in_as_that_robots_own_identit
     )
     service, env = processes["coordinator-robot1"]
     config = load_config(CoordinatorServiceConfig, "coordinator", environ=env)
-    assert service == "coordinator" and config.robot_id == "robot1" and config.zenoh.user == "coordinator@robot1"
+    assert (
+        service == "coordinator" and config.robot_id == "robot1" and config.zenoh.user == "coordinator@robot1"
+    )
     assert config.coordinator.fleet.enabled
-    assert Path(str(config.zenoh.password_file)).read_text() == credentials.password_file(
-        "coordinator@robot1"
-    ).read_text()
+    assert (
+        Path(str(config.zenoh.password_file)).read_text()
+        == credentials.password_file("coordinator@robot1").read_text()
+    )
     assert processes["sim"][1]["SAGE_SIM__ZENOH__USER"] == "sim"
     assert processes["memory"][1]["SAGE_MEMORY__ZENOH__USER"] == "memory"
 
