@@ -116,7 +116,8 @@ class FloorPlanner:
         double = band_rooms >= 2 and height >= 2 * min_depth + hall and rng.random() < 0.85
         length = round(width - end_width, 4)
         if double:
-            low_depth = _snap(rng.uniform(min_depth, height - hall - min_depth))
+            # max(): at height == 2 * min_depth + hall the difference can fall a rounding error short
+            low_depth = _snap(rng.uniform(min_depth, max(min_depth, height - hall - min_depth)))
             hall_y = (low_depth, round(low_depth + hall, 4))
             bands = [(0.0, low_depth), (hall_y[1], height)]
             n_low = int(rng.integers(1, band_rooms))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from sage.common.scene import Scene
+from sage.evaluation.config import SPLITS
 from sage.scenes.categories import CATEGORIES, KITCHENETTE, ROOM_PRIORS
 from sage.scenes.config import GeneratorConfig
 from sage.scenes.generator import generate_scene
@@ -108,3 +109,10 @@ def test_generator_config_is_checked() -> None:
         GeneratorConfig(min_rooms=6, max_rooms=4)
     with pytest.raises(ValueError, match="hallway_width_range_m"):
         GeneratorConfig(hallway_width_range_m=(1.0, 1.5))
+
+
+def test_every_scene_of_the_evaluation_splits_generates() -> None:
+    """Scene 2036 once stopped E1 at planning: a hallway band exactly two rooms deep left a rounding
+    error between the bounds of a uniform draw."""
+    for seed in (*SPLITS["dev"], *SPLITS["test"], *range(5000, 5020)):
+        assert generate_scene(seed).objects, seed
