@@ -11,7 +11,7 @@ import io
 import logging
 import threading
 import time
-from collections import deque
+from collections import OrderedDict, deque
 from typing import ClassVar
 
 import numpy as np
@@ -53,7 +53,11 @@ class DetectorService(Service[DetectorConfig]):
         self._pub_overlay = ports.publisher("overlay")
         self._last_overlay = 0.0
         self._seq = 0
-        self.processed_frames: deque[int] = deque(maxlen=RECENT_FRAMES)
+        self._owned_at: OrderedDict[int, tuple[int, int]] = OrderedDict()
+        self.processed_frames: deque[tuple[int, int, int]] = deque(maxlen=RECENT_FRAMES)
+        """(frame seq, replica index, replica count) of the frames detected last, with the share under
+        which each was owned when it arrived: while replicas join or leave, a frame can be owned under
+        another count than now (:mod:`sage.common.replicas`)."""
 
     def on_activate(self) -> None:
         self.add_loop("detect", self.config.rate_hz, self._detect)
@@ -67,11 +71,17 @@ class DetectorService(Service[DetectorConfig]):
             "backend": self.config.backend,
             "device": self.core.backend.device,
             "replica": f"{index}/{count}",
-            "recent_frames": list(self.processed_frames),
+            "recent_frames": [list(entry) for entry in self.processed_frames],
         }
 
     def _on_frame(self, frame: RGBDFrame) -> None:
-        if self._partition.owns(frame.header.seq):
+        index, count = self._partition.share()
+        seq = frame.header.seq
+        if seq % count == index:
+            with self._lock:
+                self._owned_at[seq] = (index, count)
+                while len(self._owned_at) > RECENT_FRAMES:
+                    self._owned_at.popitem(last=False)
             self._frames.offer(frame)
 
     def _on_prompt(self, prompt: TaskPrompt) -> None:
@@ -99,7 +109,9 @@ class DetectorService(Service[DetectorConfig]):
             self.metrics.message_rejected(self.ports.input_key("rgbd"), "invalid")
             log.warning("frame %d not detected: %s", frame.header.seq, exc)
             return
-        self.processed_frames.append(frame.header.seq)
+        with self._lock:
+            index, count = self._owned_at.pop(frame.header.seq, self._partition.share())
+        self.processed_frames.append((frame.header.seq, index, count))
         self._seq += 1
         header = Header(robot_id=self.config.robot_id, stamp_s=frame.header.stamp_s, seq=self._seq)
         self._pub_nodes(nodes_message(result, header, task.task_id, task.prompt, frame.header.seq))

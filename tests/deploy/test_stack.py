@@ -225,20 +225,24 @@ def test_every_dashboard_query_runs(prometheus: PrometheusServer) -> None:
 
 def test_detector_replicas_share_frames(searched: Stack, prometheus: PrometheusServer) -> None:
     instances = searched.instances("detector")
-    handled = {}
+    handled, changing = {}, set()
     for instance in instances:
         health = searched.health("detector", instance)
-        index, count = (int(v) for v in str(health.detail["replica"]).split("/"))
-        frames = [int(f) for f in cast(list[int], health.detail["recent_frames"])]
-        assert count == 2 and frames, f"{instance} handled no frame during the search"
-        assert all(f % count == index for f in frames), (
-            f"{instance} ({index}/{count}) handled another's frames"
-        )
-        handled[instance] = set(frames)
+        entries = [tuple(int(v) for v in e) for e in cast(list[list[int]], health.detail["recent_frames"])]
+        # each frame was its owner's under the share it was received at. While one replica's token is
+        # withdrawn (its loop stalled for stall_after_s, as on a loaded machine) the other owns every frame,
+        # so frames owned under another count than 2 may be handled twice by design (sage.common.replicas)
+        wrong = [e for e in entries if e[0] % e[2] != e[1]]
+        assert not wrong, f"{instance} handled frames it did not own when they arrived: {wrong}"
+        steady = {f for f, _, n in entries if n == 2}
+        assert steady, f"{instance} handled no frame while both replicas saw each other: {entries}"
+        handled[instance] = steady
+        changing |= {f for f, _, n in entries if n != 2}
     first, second = handled.values()
-    assert not first & second, f"frames handled twice: {sorted(first & second)}"
+    assert not first & second, f"frames handled twice in steady state: {sorted(first & second)}"
     published = searched.detector_frames
-    assert published and len(published) == len(set(published)), "a frame's detections were published twice"
+    twice = sorted({f for f in published if published.count(f) > 1} - changing)
+    assert published and not twice, f"detections of frames {twice} were published twice in steady state"
 
     def labelled(expr: str) -> set[str]:
         return {r["metric"]["instance"] for r in prometheus.query(expr)}
