@@ -59,6 +59,8 @@ class Stack:
     log_dir: Path
     processes: Processes
     detector_frames: list[int] = field(default_factory=list)
+    detectors: list[str] = field(default_factory=list)
+    """The two detector replicas, as they were once they saw each other (a stalled one's token goes)."""
     search: subprocess.CompletedProcess[str] | None = None
 
     def logs(self, lines: int = 25) -> str:
@@ -159,6 +161,7 @@ def searched(stack: Stack) -> Stack:
         "both detector replicas to see each other",
         lambda: str(replica_shares(stack)),
     )
+    stack.detectors = sorted(replica_shares(stack))
     lock = threading.Lock()
 
     def on_nodes(message: NodeArray) -> None:
@@ -224,7 +227,7 @@ def test_every_dashboard_query_runs(prometheus: PrometheusServer) -> None:
 
 
 def test_detector_replicas_share_frames(searched: Stack, prometheus: PrometheusServer) -> None:
-    instances = searched.instances("detector")
+    instances = searched.detectors
     handled, changing = {}, set()
     for instance in instances:
         health = searched.health("detector", instance)
