@@ -28,6 +28,7 @@ class ReplicaPartition:
             return 0, 1
         return names.index(self._instance), len(names)
 
-    def owns(self, seq: int) -> bool:
+    def owner_share(self, seq: int) -> tuple[int, int] | None:
+        """The (index, count) under which this replica owns frame ``seq`` now; None if it does not."""
         index, count = self.share()
-        return seq % count == index
+        return (index, count) if seq % count == index else None

@@ -75,11 +75,11 @@ class DetectorService(Service[DetectorConfig]):
         }
 
     def _on_frame(self, frame: RGBDFrame) -> None:
-        index, count = self._partition.share()
         seq = frame.header.seq
-        if seq % count == index:
+        share = self._partition.owner_share(seq)
+        if share is not None:
             with self._lock:
-                self._owned_at[seq] = (index, count)
+                self._owned_at[seq] = share
                 while len(self._owned_at) > RECENT_FRAMES:
                     self._owned_at.popitem(last=False)
             self._frames.offer(frame)
