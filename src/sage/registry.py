@@ -27,6 +27,10 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
         "sage.bench.fleet_sim",
         "several robots in one simulator: seeing the others, lock-step loop",
     ),
+    "fleet-runner": (
+        "sage.bench.fleet_runner",
+        "the synchronous fleet runner: cost per robot-step, 1 to N robots",
+    ),
     "perception": ("sage.bench.perception", "per-frame latency of every scorer and detector backend"),
     "memory": ("sage.bench.memory", "memory: integration rate, query latency by size, bytes per block"),
     "coordinator": ("sage.bench.coordinator", "one coordinator cycle on a 1000x1000 map"),

@@ -1,4 +1,4 @@
-"""Building every core from one config: what the synchronous runner and the demo share.
+"""Building every core from one config: what the synchronous runners and the demo share.
 
 ``StackConfig`` holds each service's config under its name; ``build_cores`` turns it into the cores
 that the Zenoh adapters would otherwise run in separate processes (DESIGN.md rule 2).
@@ -66,12 +66,24 @@ def load_scene_dir(directory: str | Path) -> tuple[Scene, dict[str, MeshData]]:
 def build_cores(
     config: StackConfig, scene: Scene, seed: int, meshes: dict[str, MeshData] | None = None
 ) -> Cores:
-    text = shared_text_encoder()
     return Cores(
         config=config,
         sim=SimCore(scene, config.sim, seed, meshes or None),
-        scorer=ScorerCore(config.scorer, SCORER_BACKENDS.build(config.scorer)),
-        detector=DetectorCore(config.detector, DETECTOR_BACKENDS.build(config.detector)),
-        memory=MemoryCore(config.memory, MEMORY_BACKENDS.build(config.memory, text)),
+        scorer=build_scorer(config),
+        detector=build_detector(config),
+        memory=build_memory(config),
         coordinator=CoordinatorCore(config.coordinator),
     )
+
+
+def build_scorer(config: StackConfig) -> ScorerCore:
+    return ScorerCore(config.scorer, SCORER_BACKENDS.build(config.scorer))
+
+
+def build_detector(config: StackConfig) -> DetectorCore:
+    return DetectorCore(config.detector, DETECTOR_BACKENDS.build(config.detector))
+
+
+def build_memory(config: StackConfig) -> MemoryCore:
+    """One robot's memory, or the one a fleet shares (:mod:`sage.fleet_runner`)."""
+    return MemoryCore(config.memory, MEMORY_BACKENDS.build(config.memory, shared_text_encoder()))
