@@ -99,6 +99,25 @@ def test_the_first_robot_to_confirm_ends_the_others_search_as_found_by_other() -
         assert_same_run(run.runs[robot], again.runs[robot])
 
 
+def test_without_coordination_each_robot_searches_on_until_its_own_end() -> None:
+    """The uncoordinated arm: the same robots and shared memory, no claims and no found announcements."""
+    scene = two_rooms(objects=[BED])
+    runner = two_robots(scene, {"robot0": (5.0, 2.0, 0.0), "robot1": (1.0, 1.0, math.pi)}, enabled=False)
+    run = runner.run_query("bed", time_limit_s=10.0)
+    assert run.finder == "robot0" and run.runs["robot0"].status.outcome == "found"
+    assert run.runs["robot1"].status.outcome != "found_by_other"
+    assert run.runs["robot1"].sim_time_s > run.runs["robot0"].sim_time_s
+    assert run.sim_time_s == run.runs["robot1"].sim_time_s  # the query lasts until the last robot ends
+
+
+def test_bad_runner_settings_are_refused() -> None:
+    cores = build_fleet_cores(fleet_config(), two_rooms(), 0)
+    with pytest.raises(ValueError, match="step_s"):
+        FleetRunner(cores, step_s=0.0)
+    with pytest.raises(ValueError, match="render must be one of"):
+        FleetRunner(cores, render="sometimes")  # type: ignore[arg-type]
+
+
 def test_an_object_one_robot_mapped_is_in_the_other_robots_first_memory_answer() -> None:
     """robot1, behind a wall without a door, never sees the bed robot0 looks at from its first step."""
     bed = box(1, 3.0, 2.0, (1.0, 1.6, 0.5), category="bed", color_name="blue", color_rgb=(0.1, 0.2, 0.8))
