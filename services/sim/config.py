@@ -181,6 +181,13 @@ class FleetConfig(StrictModel):
     start_separation_m: float = _f(
         1.0, "least distance between the seeded start poses of two robots", gt=0.0, le=20.0
     )
+    start_within_m: float | None = Field(
+        default=None,
+        gt=0.0,
+        le=100.0,
+        description="seeded start poses of the robots after the first lie at most this far along a "
+        "navigable path from the first robot's (one start region); null: anywhere in the home",
+    )
     body_height_m: float = _f(
         1.0, "height of the upright cylinder (the base's radius) that other robots see", gt=0.05, le=3.0
     )

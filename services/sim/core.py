@@ -215,9 +215,10 @@ class SimCore:
     def _new_navigator(self) -> Navigator:
         return Navigator(self.config.navigation, self.config.base, self.map_grid, self.mapper)
 
-    def random_pose(self) -> Pose2D:
+    def random_pose(self, near: tuple[float, float] | None = None, within_m: float = math.inf) -> Pose2D:
         """A navigable cell with room for the planner's safety padding, in the largest such region
-        (the next draw of this robot's start stream)."""
+        (the next draw of this robot's start stream); with ``near``, only cells a navigable path of at
+        most ``within_m`` joins to that point (a fleet starting in one region, not behind a wall)."""
         gt, nav = self.ground_truth, self.config.navigation
         roomy = gt.navigable & (
             gt.clearance_m >= self.config.base.radius_m + nav.lethal_padding_m + gt.grid.resolution_m
@@ -226,7 +227,17 @@ class SimCore:
         if count == 0:
             raise ValueError(f"scene {self.scene.name!r} has no navigable cell for the base")
         largest = 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
-        cells = np.flatnonzero(labels == largest)
+        region = labels == largest
+        if near is not None:
+            source = np.zeros_like(region)
+            source[gt.grid.to_cell(*near)] = True
+            region &= gt.distance_field(source) <= within_m
+            if not region.any():
+                raise ValueError(
+                    f"no cell with room for the base lies within {within_m} m of path from "
+                    f"({near[0]:.2f}, {near[1]:.2f}) in scene {self.scene.name!r}"
+                )
+        cells = np.flatnonzero(region)
         cell = int(cells[self._start_rng.integers(cells.size)])
         iy, ix = divmod(cell, self.ground_truth.grid.cols)
         x, y = self.ground_truth.grid.cell_center(iy, ix)

@@ -7,7 +7,8 @@ Robot ``i`` draws its streams from the seed ``(seed, i)`` and robot 0 from ``see
 starts where ``SimCore(scene, config, seed)`` starts and a fleet of one *is* that SimCore, bit for bit.
 :meth:`SimFleet.step` advances every robot in lock-step sub-steps of the base's control period, robot
 after robot within a sub-step, on one clock. Seeded start poses lie at least
-``fleet.start_separation_m`` apart; ``fleet.start_poses`` gives any robot's pose instead.
+``fleet.start_separation_m`` apart (and, with ``fleet.start_within_m``, near the first robot's);
+``fleet.start_poses`` gives any robot's pose instead.
 
 Each robot meets the others as obstacles (:class:`OtherBases`): a disc of the base's radius, standing
 ``fleet.body_height_m`` high.
@@ -245,9 +246,11 @@ class SimFleet:
                 )
 
     def _seeded_pose(self, robot: str, core: SimCore, placed: dict[str, Pose2D]) -> Pose2D:
-        separation = self.fleet_config.start_separation_m
+        separation, within = self.fleet_config.start_separation_m, self.fleet_config.start_within_m
+        first = next(iter(self.robots))
+        region = (placed[first][:2], within) if within is not None and robot != first else None
         for _ in range(MAX_START_DRAWS):
-            x, y, yaw = core.random_pose()
+            x, y, yaw = core.random_pose() if region is None else core.random_pose(*region)
             if all(math.hypot(x - ox, y - oy) >= separation for ox, oy, _ in placed.values()):
                 return (x, y, yaw)
         raise ValueError(

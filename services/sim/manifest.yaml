@@ -117,5 +117,6 @@ config:
   fleet.robots: {default: [], description: 'robot ids one simulator serves in one home on one clock, each on its own sage/<id>/... keys; []: robot_id alone'}
   fleet.start_poses: {default: {}, description: 'per robot id: (x_m, y_m, yaw_rad) at reset; robots not listed: seeded random'}
   fleet.start_separation_m: {default: 1.0, description: 'least distance between the seeded start poses of two robots'}
+  fleet.start_within_m: {default: null, description: 'seeded start poses of the robots after the first lie at most this far along a navigable path from the first robot''s (one start region); null: anywhere in the home'}
   fleet.body_height_m: {default: 1.0, description: 'height of the upright cylinder (the base''s radius) that other robots see'}
   fleet.body_color_rgb: {default: [0.25, 0.25, 0.28], description: 'its colour in other robots'' cameras (linear RGB in [0, 1])'}

@@ -22,6 +22,8 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from sage.common.config import ConfigError, StrictModel, describe_errors, read_yaml_mapping
 from sage.runner import STEP_S
+from sage.services.sim.config import MAX_FLEET_ROBOTS
+from sage.services.sim.config import FleetConfig as SimFleetConfig
 from sage.services.sim.home_changes import HomeChangeConfig
 from sage.stack import StackConfig
 
@@ -59,6 +61,13 @@ class ArmConfig(StrictModel):
         description="persistent: memory kept across the queries of an episode; off: the coordinator "
         "treats the memory as absent (no queries, no memory nodes, no s_mem term)",
     )
+    robots: int = Field(
+        default=1,
+        ge=1,
+        le=MAX_FLEET_ROBOTS,
+        description="robots searching each query together in one home with one shared memory "
+        "(robot0, robot1, ...; sage.fleet_runner); 1: the single-robot runner",
+    )
     overrides: dict[str, Any] = Field(
         default_factory=dict, description="dotted StackConfig paths and their values"
     )
@@ -84,7 +93,13 @@ class ArmConfig(StrictModel):
     def _oracle_is_plain(self) -> ArmConfig:
         if self.policy == "oracle" and (self.overrides or self.sweep or self.memory != "persistent"):
             raise ValueError(f"arm {self.name!r}: the oracle uses no perception, so it takes no overrides")
+        if self.policy == "oracle" and self.robots != 1:
+            raise ValueError(f"arm {self.name!r}: the oracle drives one robot, got robots: {self.robots}")
         return self
+
+    def robot_ids(self) -> list[str]:
+        """The fleet's robot ids, ``robot0`` first (the one a single-robot arm drives)."""
+        return [f"robot{i}" for i in range(self.robots)]
 
 
 class EvalConfig(StrictModel):
@@ -136,6 +151,12 @@ class EvalConfig(StrictModel):
         description="objects moved, removed or added before each query after the first (a changing home; "
         "sage.services.sim.home_changes); the default is a static home",
     )
+    fleet: SimFleetConfig = Field(
+        default_factory=SimFleetConfig,
+        description="where the robots of an arm with robots > 1 start and how they see each other "
+        "(the simulator's fleet settings; robot0 starts at the episode's start pose, the others seeded "
+        "from it); its robots and start_poses stay empty: each arm's robots count names them",
+    )
 
     @field_validator("stack")
     @classmethod
@@ -154,9 +175,23 @@ class EvalConfig(StrictModel):
             raise ValueError(
                 f"num_scenes {self.num_scenes} exceeds the {len(SPLITS[self.split])} scenes of split {self.split!r}"
             )
+        if self.fleet.robots or self.fleet.start_poses:
+            raise ValueError(
+                "fleet.robots and fleet.start_poses must stay empty: an arm's robots count names its robots, "
+                "and each episode's start pose places robot0"
+            )
         for arm in expand_arms(self.arms):
             stack_config(self, arm)
+            if arm.robots > 1 and self.home_changes.enabled:
+                raise ValueError(
+                    f"arm {arm.name!r}: home changes are not run with a fleet yet; give it robots: 1 "
+                    "or disable home_changes"
+                )
         return self
+
+    def fleet_of(self, arm: ArmConfig) -> SimFleetConfig:
+        """The simulator's fleet settings for ``arm``'s robots."""
+        return self.fleet.model_copy(update={"robots": arm.robot_ids()})
 
     @property
     def scene_seeds(self) -> tuple[int, ...]:

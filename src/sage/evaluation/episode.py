@@ -18,8 +18,11 @@ from typing import Any
 import numpy as np
 
 from sage.common.scene import Scene
+from sage.fleet_runner import FleetQueryRun, FleetRunner, build_fleet_cores
 from sage.runner import SyncRunner
 from sage.scenes.generator import generate_scene
+from sage.services.memory.results import MemoryStats
+from sage.services.sim.config import FleetConfig as SimFleetConfig
 from sage.services.sim.core import SimCore
 from sage.services.sim.home_changes import HomeChangeConfig, apply_home_changes
 from sage.stack import StackConfig, build_cores
@@ -56,6 +59,8 @@ class EpisodeTask:
     """The categories each open-vocabulary query names; a query not here is a category name."""
     home_changes: HomeChangeConfig = field(default_factory=HomeChangeConfig)
     """Objects moved, removed or added before each query after the first (a changing home)."""
+    fleet: SimFleetConfig = field(default_factory=SimFleetConfig)
+    """The arm's robots and their start settings (``EvalConfig.fleet_of``); one robot: the single runner."""
 
     def target(self, query: str) -> str | TargetMapping:
         return self.targets.get(query, query)
@@ -117,6 +122,7 @@ class EpisodeTask:
                 "skip": sorted(self.skip),
                 "targets": [m.to_json() for m in self.targets.values()],
                 "home_changes": self.home_changes.model_dump(mode="json"),
+                "fleet": self.fleet.model_dump(mode="json"),
             }
         )
 
@@ -138,6 +144,7 @@ class EpisodeTask:
                 for m in data.get("targets", [])
             },
             home_changes=HomeChangeConfig.model_validate(data.get("home_changes", {})),
+            fleet=SimFleetConfig.model_validate(data.get("fleet", {})),
         )
 
 
@@ -146,6 +153,8 @@ def run_episode(task: EpisodeTask, emit: Emit) -> None:
     scene = generate_scene(task.spec.scene_seed)
     if task.arm.policy == "oracle":
         _run_oracle(task, SimCore(scene, task.stack.sim, task.spec.start_index), emit)
+    elif len(task.fleet.robots) > 1:
+        _run_fleet(task, scene, emit)
     else:
         _run_sage(task, scene, emit)
 
@@ -187,7 +196,6 @@ def _run_sage(task: EpisodeTask, scene: Scene, emit: Emit) -> None:
         verdict = judge_run(run, task.target(category), cores.sim)
         if index in task.skip:
             continue
-        stats = cores.memory.stats()
         extra = {
             "wall_s": time.perf_counter() - wall,
             "cpu_s": time.process_time() - cpu,
@@ -196,15 +204,76 @@ def _run_sage(task: EpisodeTask, scene: Scene, emit: Emit) -> None:
             "commit_rule": commit_rule(cores.coordinator.config.detection),
             "detector_frames": run.detector_frames,
             "keyframes": run.keyframes,
-            "memory": {
-                "blocks_used": stats.blocks_used,
-                "bytes_held": stats.bytes_held,
-                "regions": stats.regions,
-                "keyframes_integrated": stats.keyframes_integrated,
-            },
+            "memory": _memory_json(cores.memory.stats()),
             **changes,
         }
         emit(_record(task, index, verdict, run.start_pose, run.final_pose, run.trajectory, extra))
+
+
+def _run_fleet(task: EpisodeTask, scene: Scene, emit: Emit) -> None:
+    """Every query searched by the whole fleet at once (:class:`~sage.fleet_runner.FleetRunner`).
+
+    The query is judged on the robot that confirmed a target first (a wrong object ends it for all, as
+    it would on real robots), or on robot0 when none did; its record's pose, path, SPL and trajectory
+    are that robot's. The field ``fleet`` adds what the fleet did: who found it and when, and each
+    robot's outcome, path and trajectory (:func:`fleet_json`).
+    """
+    cores = build_fleet_cores(task.stack, scene, task.spec.start_index, task.fleet)
+    if task.arm.memory == "off":
+        for coordinator in cores.coordinators.values():
+            coordinator.set_source_alive("memory", False)
+    runner = FleetRunner(cores, task.step_s)
+    for index, query in enumerate(task.spec.queries):
+        wall, cpu = time.perf_counter(), time.process_time()
+        run = runner.run_query(query, time_limit_s=task.time_limit_s)
+        judged = run.finder or cores.robot_ids[0]
+        mine = run.runs[judged]
+        verdict = judge_run(mine, task.target(query), cores.sim.robots[judged])
+        if index in task.skip:
+            continue
+        extra = {
+            "wall_s": time.perf_counter() - wall,
+            "cpu_s": time.process_time() - cpu,
+            "stages": {},
+            "detector_frames": sum(r.detector_frames for r in run.runs.values()),
+            "keyframes": sum(r.keyframes for r in run.runs.values()),
+            "memory": _memory_json(cores.memory.stats()),
+            "fleet": fleet_json(run, judged),
+        }
+        emit(_record(task, index, verdict, mine.start_pose, mine.final_pose, mine.trajectory, extra))
+
+
+def fleet_json(run: FleetQueryRun, judged: str) -> dict[str, Any]:
+    """A fleet query's record field: the judged robot, the finder and its time to find (None when no
+    robot confirmed a target), the fleet's time and total path, and per robot its outcome, reason, path
+    and thinned trajectory."""
+    return {
+        "judged_robot": judged,
+        "finder": run.finder,
+        "time_to_find_s": run.time_to_find_s,
+        "sim_time_s": run.sim_time_s,
+        "total_path_length_m": run.total_path_length_m,
+        "robots": {
+            robot: {
+                "outcome": r.status.outcome,
+                "reason": r.status.reason,
+                "path_length_m": r.path_length_m,
+                "start_pose": [round(v, 4) for v in r.start_pose],
+                "final_pose": [round(v, 4) for v in r.final_pose],
+                "trajectory": thin_trajectory(r.trajectory, TRAJECTORY_SPACING_M),
+            }
+            for robot, r in run.runs.items()
+        },
+    }
+
+
+def _memory_json(stats: MemoryStats) -> dict[str, int]:
+    return {
+        "blocks_used": stats.blocks_used,
+        "bytes_held": stats.bytes_held,
+        "regions": stats.regions,
+        "keyframes_integrated": stats.keyframes_integrated,
+    }
 
 
 def judge_policy_run(sim: SimCore, target: str | TargetMapping, run: PolicyRun) -> QueryJudgement:

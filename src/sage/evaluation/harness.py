@@ -212,6 +212,7 @@ def run_evaluation(
             skip=frozenset(i for i, k in enumerate(e.query_keys()) if k in done),
             targets={q: mappings[q] for q in e.queries if q in mappings},
             home_changes=config.home_changes,
+            fleet=config.fleet_of(arms[e.arm]),
         )
         for e in todo
     ]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -72,10 +72,10 @@ def episode_key(record: Record) -> EpisodeKey:
     return int(record["scene_seed"]), int(record["start_index"])
 
 
-def _clusters(records: Sequence[Record], field: str) -> dict[EpisodeKey, list[float]]:
+def _clusters(records: Sequence[Record], value: Callable[[Record], float]) -> dict[EpisodeKey, list[float]]:
     groups: dict[EpisodeKey, list[float]] = defaultdict(list)
     for r in records:
-        groups[episode_key(r)].append(float(r[field]))
+        groups[episode_key(r)].append(value(r))
     return dict(groups)
 
 
@@ -100,9 +100,13 @@ def cluster_bootstrap(
     return Interval(value, float(low), float(high))
 
 
-def arm_interval(records: Sequence[Record], field: str, seed: int = 0) -> Interval:
-    """Mean of ``field`` over an arm's queries with its cluster-bootstrap interval."""
-    return cluster_bootstrap(list(_clusters(records, field).values()), seed=seed)
+def arm_interval(
+    records: Sequence[Record], field: str | Callable[[Record], float], seed: int = 0
+) -> Interval:
+    """Mean of ``field`` (a record field, or a value computed from a record) over an arm's queries with
+    its cluster-bootstrap interval."""
+    value = field if callable(field) else (lambda r: float(r[field]))
+    return cluster_bootstrap(list(_clusters(records, value).values()), seed=seed)
 
 
 def mcnemar(pairs: Sequence[tuple[bool, bool]]) -> Discordance:
@@ -124,10 +128,10 @@ def mcnemar(pairs: Sequence[tuple[bool, bool]]) -> Discordance:
     )
 
 
-def compare(
+def matched_queries(
     arm: str, records: Sequence[Record], reference: str, reference_records: Sequence[Record]
-) -> PairedComparison:
-    """``arm`` minus ``reference`` on SR and SPL over the queries both ran, matched by episode and index."""
+) -> list[tuple[Record, Record]]:
+    """(arm's record, reference's record) of every query both ran, matched by episode and index."""
     theirs = {(*episode_key(r), int(r["query_index"])): r for r in reference_records}
     matched = [
         (r, theirs[key]) for r in records if (key := (*episode_key(r), int(r["query_index"]))) in theirs
@@ -136,17 +140,53 @@ def compare(
         raise ValueError(
             f"arms {arm!r} and {reference!r} share no queries: were they run on the same episodes?"
         )
-    diffs: dict[str, dict[EpisodeKey, list[float]]] = {"success": defaultdict(list), "spl": defaultdict(list)}
+    return matched
+
+
+def paired_difference(matched: Sequence[tuple[Record, Record]], value: Callable[[Record], float]) -> Interval:
+    """Mean of ``value(arm) - value(reference)`` over matched queries, with its interval over episodes."""
+    groups: dict[EpisodeKey, list[float]] = defaultdict(list)
     for mine, ref in matched:
-        for field, groups in diffs.items():
-            groups[episode_key(mine)].append(float(mine[field]) - float(ref[field]))
+        groups[episode_key(mine)].append(value(mine) - value(ref))
+    return cluster_bootstrap(list(groups.values()))
+
+
+def paired_ratio(
+    matched: Sequence[tuple[Record, Record]],
+    value: Callable[[Record], float],
+    draws: int = BOOTSTRAP_DRAWS,
+    level: float = LEVEL,
+) -> Interval:
+    """Ratio of the reference's mean ``value`` to the arm's over matched queries (above 1: the arm's is
+    smaller, e.g. a speed-up), with a percentile interval from resampling whole episodes."""
+    sums: dict[EpisodeKey, list[float]] = defaultdict(lambda: [0.0, 0.0])
+    for mine, ref in matched:
+        pair = sums[episode_key(mine)]
+        pair[0] += value(ref)
+        pair[1] += value(mine)
+    totals = np.array(list(sums.values()), dtype=float)
+    if totals.size == 0 or totals[:, 1].sum() <= 0.0:
+        return Interval(math.nan, math.nan, math.nan)
+    picks = np.random.default_rng(0).integers(0, len(totals), size=(draws, len(totals)))
+    drawn = totals[picks].sum(axis=1)
+    ratios = drawn[:, 0] / np.maximum(drawn[:, 1], 1e-12)
+    tail = (1.0 - level) / 2.0 * 100.0
+    low, high = np.percentile(ratios, [tail, 100.0 - tail])
+    return Interval(float(totals[:, 0].sum() / totals[:, 1].sum()), float(low), float(high))
+
+
+def compare(
+    arm: str, records: Sequence[Record], reference: str, reference_records: Sequence[Record]
+) -> PairedComparison:
+    """``arm`` minus ``reference`` on SR and SPL over the queries both ran, matched by episode and index."""
+    matched = matched_queries(arm, records, reference, reference_records)
     return PairedComparison(
         arm=arm,
         reference=reference,
         queries=len(matched),
-        episodes=len(diffs["success"]),
-        sr_difference=cluster_bootstrap(list(diffs["success"].values())),
-        spl_difference=cluster_bootstrap(list(diffs["spl"].values())),
+        episodes=len({episode_key(m) for m, _ in matched}),
+        sr_difference=paired_difference(matched, lambda r: float(r["success"])),
+        spl_difference=paired_difference(matched, lambda r: float(r["spl"])),
         success=mcnemar([(bool(m["success"]), bool(r["success"])) for m, r in matched]),
     )
 

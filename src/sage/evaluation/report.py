@@ -2,7 +2,8 @@
 
 Sections: provenance and throughput; SR and SPL per arm (plain means, and median with IQR over
 per-episode means, thesis eq. 42) for both success definitions; the paired comparison with the ``sage`` arm
-(bootstrap intervals over episodes, queries won and lost, SPL per query position: ``report_paired.py``); curves over swept parameters (E2 beta,
+(bootstrap intervals over episodes, queries won and lost, SPL per query position: ``report_paired.py``);
+time to find and total path of fleet arms (E7: ``report_fleet.py``); curves over swept parameters (E2 beta,
 E3 top-k); failure modes; detection confusion matrices (thesis table 12) at tau 0.5, 0.6, 0.8 and
 precision-recall curves (E4); per-stage latency, implied rates and memory (E5); example trajectories
 against the shortest path. Every number comes from the simulator's sensor models, and the report says so.
@@ -51,6 +52,7 @@ from .metrics import (
     summarize_arm,
 )
 from .paths import any_angle_path
+from .report_fleet import fleet_section
 from .report_paired import paired_section
 from .results import ResultStore, finite_json, read_run_json
 from .stale import changing_homes_section
@@ -91,6 +93,8 @@ def write_report(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict
     lines += _navigation(summaries, out)
     paired_lines, paired = paired_section(arms, out, config.reference_arm)
     lines += paired_lines
+    fleet_lines, fleet = fleet_section(arms, config.time_limit_s, out, config.reference_arm)
+    lines += fleet_lines
     lines += _sweeps(config, summaries, out)
     lines += _failures(summaries, out)
     changing_lines, changing = changing_homes_section(arms, config.reference_arm)
@@ -108,6 +112,7 @@ def write_report(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict
         "detection": detection,
         "latency": stage_latency(records),
         **({"changing_homes": changing} if changing else {}),
+        **({"fleet": fleet} if fleet else {}),
     }
     return path, finite_json(summary)
 

@@ -47,18 +47,18 @@ def paired_section(
     for arm, records in arms.items():
         sr, spl = arm_interval(records, "success"), arm_interval(records, "spl")
         entry: dict[str, Any] = {
-            "sr_ci": _json(sr),
-            "spl_ci": _json(spl),
-            "spl_by_query_position": [_json(i) for i in positions[arm]],
+            "sr_ci": interval_json(sr),
+            "spl_ci": interval_json(spl),
+            "spl_by_query_position": [interval_json(i) for i in positions[arm]],
         }
-        row = f"| {arm} | {_ci(sr)} | {_ci(spl)} |"
+        row = f"| {arm} | {ci_text(sr)} | {ci_text(spl)} |"
         c = comparisons.get(arm)
         if c is None:
             row += " reference | reference | | |"
         else:
             entry["paired_to_reference"] = c.to_json()
             row += (
-                f" {_ci(c.sr_difference, signed=True)} | {_ci(c.spl_difference, signed=True)} | "
+                f" {ci_text(c.sr_difference, signed=True)} | {ci_text(c.spl_difference, signed=True)} | "
                 f"{c.success.won} / {c.success.lost} | {c.success.p_value:.3f} |"
             )
         per_arm[arm] = entry
@@ -97,10 +97,11 @@ def _plot_positions(positions: Mapping[str, Sequence[Interval]], path: Path) -> 
     save_figure(fig, path)
 
 
-def _ci(i: Interval, signed: bool = False) -> str:
-    fmt = "+.3f" if signed else ".3f"
+def ci_text(i: Interval, signed: bool = False, digits: int = 3) -> str:
+    """``value [low, high]`` with ``digits`` decimals (a sign on each with ``signed``)."""
+    fmt = f"+.{digits}f" if signed else f".{digits}f"
     return f"{i.value:{fmt}} [{i.low:{fmt}}, {i.high:{fmt}}]"
 
 
-def _json(i: Interval) -> dict[str, float]:
+def interval_json(i: Interval) -> dict[str, float]:
     return {"value": i.value, "low": i.low, "high": i.high}

@@ -65,6 +65,37 @@ def test_robot0_starts_where_simcore_does_and_seeded_starts_lie_apart() -> None:
     } and fleet.time_s == pytest.approx(0.35)
 
 
+def test_seeded_starts_can_share_one_region_by_path_not_through_walls() -> None:
+    """start_within_m is measured along navigable paths from robot0, so a robot behind a wall (close
+    in a straight line, far by path) is not in robot0's region; robot0 itself does not move."""
+    scene = generate_scene(3)
+    config = SimConfig()
+    fleet = SimFleet(
+        scene, config, 4, ["r0", "r1", "r2"], FleetConfig(start_separation_m=1.0, start_within_m=3.0)
+    )
+    robots = list(fleet.robots.values())
+    assert robots[0].base_pose() == SimCore(scene, config, 4).base_pose()
+    gt = robots[0].ground_truth
+    source = np.zeros(gt.grid.shape, dtype=bool)
+    source[gt.grid.to_cell(*robots[0].base_pose()[:2])] = True
+    field = gt.distance_field(source)
+    for core in robots[1:]:
+        x, y, _ = core.base_pose()
+        assert field[gt.grid.to_cell(x, y)] <= 3.0
+        assert min(math.dist((x, y), o.base_pose()[:2]) for o in robots if o is not core) >= 1.0
+
+
+def test_a_start_region_too_small_for_the_fleet_is_refused_with_what_to_change() -> None:
+    with pytest.raises(ValueError, match=r"start_separation_m or give fleet\.start_poses"):
+        SimFleet(
+            generate_scene(3),
+            SimConfig(),
+            4,
+            ["r0", "r1"],
+            FleetConfig(start_separation_m=2.0, start_within_m=0.5),
+        )
+
+
 def test_two_robots_cannot_pass_through_each_other(room_scene) -> None:
     """b stands in a's way, below the lidar's scan plane: only the motion check keeps a out of it (a
     grazes it and slides round, or stops)."""
