@@ -81,9 +81,12 @@ def _record(
         "outcome": "found" if success else "timeout",
         "sim_time_s": time_s,
         "path_length_m": path,
+        "category": "bed",
+        "trajectory": [[1.0, 1.0], [2.0, 1.5]],
     }
     if fleet:
-        record["fleet"] = {"robots": {"robot0": {}, "robot1": {}}, "finder": "robot1", **fleet}
+        robot = {"outcome": "found", "trajectory": [[1.0, 1.0], [1.5, 2.0]]}
+        record["fleet"] = {"robots": {"robot0": robot, "robot1": robot}, "finder": "robot1", **fleet}
     return record
 
 
@@ -113,6 +116,7 @@ def test_the_speed_up_is_the_reference_mean_over_the_arm_mean(tmp_path: Path) ->
     assert entry["speed_up"]["value"] == pytest.approx(2.0)
     assert out["arms"]["solo"]["finders"] == {"robot0": 12}
     assert any("| pair | 2 |" in line for line in lines) and (tmp_path / "fleet.png").is_file()
+    assert any("fleet_example_0_1.png" in line for line in lines)  # the most time saved: 20 s, query 1
     assert fleet_section({"solo": solo}, 120.0, tmp_path) == ([], {})
 
 
