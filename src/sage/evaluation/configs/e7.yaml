@@ -3,20 +3,21 @@
 # shares one memory and searches the same query at once; with coordination on, frontier and memory goals
 # are claimed and a target confirmed by one robot ends the query for all. The question is how the time
 # to find and the total path per query scale with the fleet, paired with the single robot query by query.
-# 100 queries per arm (20 test scenes x 1 start x 5 queries); an arm of N robots costs about N single
-# robots. A quick look: --set num_scenes=2.
+# 60 queries per arm (20 test scenes x 1 start x 3 queries: 20 episodes for the bootstrap, at the cost
+# this machine allowed, about an hour on 2 cores); an arm of N robots costs about N single robots.
+# More: --set queries_per_episode=5 (E1's episodes); a quick look: --set num_scenes=2.
 name: e7
 description: "E7: one robot against two and three (coordinated, and two uncoordinated) on the same episodes"
 split: test
 num_scenes: 20
 reference_arm: solo
 starts_per_scene: 1
-queries_per_episode: 5
+queries_per_episode: 3
 time_limit_s: 120
 workers: 2
 stack:
   sim.raycast_threads: 1
-  sim.renderer: raster  # as E1: the solo arm is E1's sage arm on its first 20 scenes
+  sim.renderer: raster  # as E1
 fleet:
   start_within_m: 4.0
 arms:
