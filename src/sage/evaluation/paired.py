@@ -217,7 +217,13 @@ def spl_by_position(records: Sequence[Record]) -> list[Interval]:
     The thesis's claim about the memory is about later queries (they reuse what earlier ones saw), so the
     curve over query positions is where it shows, if it shows.
     """
+    return by_position(records, lambda r: float(r["spl"]))
+
+
+def by_position(records: Sequence[Record], value: Callable[[Record], float]) -> list[Interval]:
+    """Mean ``value`` of the k-th query of every episode, k = 0, 1, ..., each with its interval (one
+    query per episode and position, so the bootstrap over episodes is one over queries)."""
     positions: dict[int, list[list[float]]] = defaultdict(list)
     for r in records:
-        positions[int(r["query_index"])].append([float(r["spl"])])
+        positions[int(r["query_index"])].append([value(r)])
     return [cluster_bootstrap(positions[k], seed=k) for k in sorted(positions)]

@@ -30,7 +30,15 @@ from sage.scenes.generator import generate_scene
 
 from .figures import save_figure
 from .metrics import Record
-from .paired import Interval, arm_interval, matched_queries, paired_difference, paired_ratio, reference_arm
+from .paired import (
+    Interval,
+    arm_interval,
+    by_position,
+    matched_queries,
+    paired_difference,
+    paired_ratio,
+    reference_arm,
+)
 from .report_paired import ci_text, interval_json
 
 
@@ -95,6 +103,7 @@ def fleet_section(
             "median_time_to_find_s": float(np.median([find(r) for r in records])),
             "total_path_m": interval_json(path),
             "finders": dict(Counter(finder_of(r) for r in records)),
+            "time_to_find_by_query_position": [interval_json(i) for i in by_position(records, find)],
         }
         row = f"| {arm} | {robots} | {ci_text(time, digits=1)} | {ci_text(path, digits=1)} |"
         if arm == reference:
@@ -114,6 +123,15 @@ def fleet_section(
             )
         per_arm[arm] = entry
         lines.append(row)
+    lines += [
+        "",
+        "Mean time to find (s) of the k-th query of an episode (later queries can use the memory):",
+        "",
+    ]
+    lines += [
+        f"- `{arm}`: " + " / ".join(f"{i['value']:.1f}" for i in e["time_to_find_by_query_position"])
+        for arm, e in per_arm.items()
+    ]
     lines += [
         "",
         "Which robot's confirmation ended the query (right or wrong target; the judged stop), per arm:",

@@ -114,6 +114,7 @@ def test_the_speed_up_is_the_reference_mean_over_the_arm_mean(tmp_path: Path) ->
     assert entry["time_to_find_difference_s"]["value"] == pytest.approx(-15.0)
     assert entry["total_path_difference_m"]["value"] == pytest.approx(2.0)
     assert entry["speed_up"]["value"] == pytest.approx(2.0)
+    assert [i["value"] for i in entry["time_to_find_by_query_position"]] == pytest.approx([10.0, 20.0])
     assert out["arms"]["solo"]["finders"] == {"robot0": 12}
     assert any("| pair | 2 |" in line for line in lines) and (tmp_path / "fleet.png").is_file()
     assert any("fleet_example_0_1.png" in line for line in lines)  # the most time saved: 20 s, query 1
