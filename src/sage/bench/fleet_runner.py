@@ -14,21 +14,13 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from collections.abc import Callable
 from typing import Any
 
-
-def _count(lo: int, hi: int) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        if not text.isdigit() or not lo <= int(text) <= hi:
-            raise argparse.ArgumentTypeError(f"must be {lo} to {hi}, got {text!r}")
-        return int(text)
-
-    return parse
+from sage.bench.arguments import count_in
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--robots", type=_count(1, 8), default=3, help="largest fleet (default 3)")
+    parser.add_argument("--robots", type=count_in(1, 8), default=3, help="largest fleet (default 3)")
     parser.add_argument(
         "--sim-seconds", type=float, default=20.0, help="time limit of each query (default 20)"
     )

@@ -18,30 +18,22 @@ import math
 import os
 import statistics
 import time
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from sage.bench.arguments import count_in
 
 if TYPE_CHECKING:
     from sage.services.sim.fleet import SimFleet
 
 
-def _count(lo: int, hi: int) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        if not text.isdigit() or not lo <= int(text) <= hi:
-            raise argparse.ArgumentTypeError(f"must be {lo} to {hi}, got {text!r}")
-        return int(text)
-
-    return parse
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--others", type=_count(1, 15), default=3, help="most other robots in view (default 3)"
+        "--others", type=count_in(1, 15), default=3, help="most other robots in view (default 3)"
     )
     parser.add_argument(
-        "--robots", type=_count(1, 16), default=3, help="largest fleet of the loop (default 3)"
+        "--robots", type=count_in(1, 16), default=3, help="largest fleet of the loop (default 3)"
     )
     parser.add_argument("--frames", type=int, default=40, help="frames per camera measurement")
     parser.add_argument("--sim-seconds", type=float, default=20.0, help="sim time of each loop")
