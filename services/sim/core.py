@@ -215,10 +215,10 @@ class SimCore:
     def _new_navigator(self) -> Navigator:
         return Navigator(self.config.navigation, self.config.base, self.map_grid, self.mapper)
 
-    def random_pose(self, near: tuple[float, float] | None = None, within_m: float = math.inf) -> Pose2D:
-        """A navigable cell with room for the planner's safety padding, in the largest such region
-        (the next draw of this robot's start stream); with ``near``, only cells a navigable path of at
-        most ``within_m`` joins to that point (a fleet starting in one region, not behind a wall)."""
+    def start_cells(self, near: tuple[float, float] | None = None, within_m: float = math.inf) -> np.ndarray:
+        """Flat indexes of the navigable cells with room for the planner's safety padding, in the
+        largest such region; with ``near``, only those a navigable path of at most ``within_m`` joins to
+        that point (a fleet starting in one region, not behind a wall)."""
         gt, nav = self.ground_truth, self.config.navigation
         roomy = gt.navigable & (
             gt.clearance_m >= self.config.base.radius_m + nav.lethal_padding_m + gt.grid.resolution_m
@@ -237,7 +237,12 @@ class SimCore:
                     f"no cell with room for the base lies within {within_m} m of path from "
                     f"({near[0]:.2f}, {near[1]:.2f}) in scene {self.scene.name!r}"
                 )
-        cells = np.flatnonzero(region)
+        return np.flatnonzero(region)
+
+    def random_pose(self, cells: np.ndarray | None = None) -> Pose2D:
+        """A pose on one of ``cells`` (default: :meth:`start_cells`), facing a random way: the next draw
+        of this robot's start stream. Repeated draws pass the cells once computed."""
+        cells = self.start_cells() if cells is None else cells
         cell = int(cells[self._start_rng.integers(cells.size)])
         iy, ix = divmod(cell, self.ground_truth.grid.cols)
         x, y = self.ground_truth.grid.cell_center(iy, ix)

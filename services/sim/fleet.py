@@ -248,9 +248,12 @@ class SimFleet:
     def _seeded_pose(self, robot: str, core: SimCore, placed: dict[str, Pose2D]) -> Pose2D:
         separation, within = self.fleet_config.start_separation_m, self.fleet_config.start_within_m
         first = next(iter(self.robots))
-        region = (placed[first][:2], within) if within is not None and robot != first else None
+        if within is None or robot == first:
+            cells = core.start_cells()
+        else:
+            cells = core.start_cells(placed[first][:2], within)
         for _ in range(MAX_START_DRAWS):
-            x, y, yaw = core.random_pose() if region is None else core.random_pose(*region)
+            x, y, yaw = core.random_pose(cells)
             if all(math.hypot(x - ox, y - oy) >= separation for ox, oy, _ in placed.values()):
                 return (x, y, yaw)
         raise ValueError(

@@ -91,13 +91,19 @@ def cluster_bootstrap(
         return Interval(math.nan, math.nan, math.nan)
     sums = np.array([sum(c) for c in clusters], dtype=float)
     counts = np.array([len(c) for c in clusters], dtype=float)
-    value = float(sums.sum() / counts.sum())
-    rng = np.random.default_rng(seed)
-    picks = rng.integers(0, len(clusters), size=(draws, len(clusters)))
-    means = sums[picks].sum(axis=1) / counts[picks].sum(axis=1)
+    return _ratio_interval(sums, counts, draws, seed, level)
+
+
+def _ratio_interval(
+    numerators: np.ndarray, denominators: np.ndarray, draws: int, seed: int, level: float
+) -> Interval:
+    """sum(numerators) / sum(denominators) over clusters, with the percentile interval of that ratio
+    over ``draws`` resamples of whole clusters: a mean when the denominators are counts."""
+    picks = np.random.default_rng(seed).integers(0, len(numerators), size=(draws, len(numerators)))
+    ratios = numerators[picks].sum(axis=1) / np.maximum(denominators[picks].sum(axis=1), 1e-12)
     tail = (1.0 - level) / 2.0 * 100.0
-    low, high = np.percentile(means, [tail, 100.0 - tail])
-    return Interval(value, float(low), float(high))
+    low, high = np.percentile(ratios, [tail, 100.0 - tail])
+    return Interval(float(numerators.sum() / denominators.sum()), float(low), float(high))
 
 
 def arm_interval(
@@ -167,12 +173,7 @@ def paired_ratio(
     totals = np.array(list(sums.values()), dtype=float)
     if totals.size == 0 or totals[:, 1].sum() <= 0.0:
         return Interval(math.nan, math.nan, math.nan)
-    picks = np.random.default_rng(0).integers(0, len(totals), size=(draws, len(totals)))
-    drawn = totals[picks].sum(axis=1)
-    ratios = drawn[:, 0] / np.maximum(drawn[:, 1], 1e-12)
-    tail = (1.0 - level) / 2.0 * 100.0
-    low, high = np.percentile(ratios, [tail, 100.0 - tail])
-    return Interval(float(totals[:, 0].sum() / totals[:, 1].sum()), float(low), float(high))
+    return _ratio_interval(totals[:, 0], totals[:, 1], draws, 0, level)
 
 
 def compare(

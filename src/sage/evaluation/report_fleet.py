@@ -17,6 +17,7 @@ allows (the robots start in one region and the first queries' frontiers are shar
 
 from __future__ import annotations
 
+import itertools
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -170,7 +171,7 @@ def _example(
     ax = fig.axes[0]
     xs, ys = zip(*ref["trajectory"], strict=True)
     ax.plot(xs, ys, color="#7f7f7f", linewidth=2.5, alpha=0.6, zorder=7, label=f"{reference} (alone)")
-    for colour, (robot, run) in zip(ROBOT_COLOURS * 3, mine["fleet"]["robots"].items(), strict=False):
+    for colour, (robot, run) in zip(itertools.cycle(ROBOT_COLOURS), mine["fleet"]["robots"].items()):
         xs, ys = zip(*run["trajectory"], strict=True)
         ax.plot(xs, ys, color=colour, linewidth=1.5, zorder=8, label=f"{robot}: {run['outcome']}")
         ax.plot(xs[0], ys[0], "o", color=colour, markersize=6, zorder=9)
