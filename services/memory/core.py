@@ -212,7 +212,8 @@ class MemoryCore:
             self._config.semantics,
         )
         region_of_segment = association.region_of_segment.copy()
-        visible = np.bincount(segment, minlength=n + 1)[1:] > 0
+        visible = np.zeros(n, dtype=bool)
+        visible[segment[segment > 0] - 1] = True
         new = visible & (region_of_segment == 0)
         region_of_segment[new] = self._regions.add(
             segments.embeddings[new], segments.confidences[new], origin

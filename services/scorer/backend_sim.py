@@ -36,9 +36,14 @@ def centre_weights(height: int, width: int, sigma: float) -> np.ndarray:
     return np.exp(-0.5 * r2 / sigma**2)
 
 
-def instance_weights(instance_ids: np.ndarray, weights: np.ndarray) -> dict[int, float]:
-    """Each visible instance's share of the total pixel weight (shares of all instances sum to <= 1)."""
-    total = float(weights.sum())
+def instance_weights(
+    instance_ids: np.ndarray, weights: np.ndarray, total: float | None = None
+) -> dict[int, float]:
+    """Each visible instance's share of the total pixel weight (shares of all instances sum to <= 1).
+
+    ``total`` is ``weights.sum()`` if the caller has it (the scorer keeps it with its weights).
+    """
+    total = float(weights.sum()) if total is None else total
     ids = instance_ids.ravel()
     mask = ids > 0
     sums = np.bincount(ids[mask], weights=weights.ravel()[mask])
@@ -52,7 +57,7 @@ class SimScorerBackend:
     def __init__(self, params: SimScorerConfig, encoder: TextEncoder | None = None) -> None:
         self.params = params
         self._encoder = encoder if encoder is not None else shared_text_encoder()
-        self._weights_cache: dict[tuple[int, int], np.ndarray] = {}
+        self._weights_cache: dict[tuple[int, int], tuple[np.ndarray, float]] = {}
 
     @property
     def device(self) -> str:
@@ -69,10 +74,9 @@ class SimScorerBackend:
         height, width = truth.instance_ids.shape
         key = (height, width)
         if key not in self._weights_cache:
-            self._weights_cache[key] = centre_weights(
-                height, width, self.params.centre_sigma_fraction_of_half_diagonal
-            )
-        shares = instance_weights(truth.instance_ids, self._weights_cache[key])
+            pixel_weights = centre_weights(height, width, self.params.centre_sigma_fraction_of_half_diagonal)
+            self._weights_cache[key] = pixel_weights, float(pixel_weights.sum())
+        shares = instance_weights(truth.instance_ids, *self._weights_cache[key])
         labelled = {i: w for i, w in shares.items() if i in truth.categories}
         texts = [truth.categories[i] for i in labelled] + [self.params.background_text]
         shares_out = [*labelled.values(), max(0.0, 1.0 - sum(labelled.values()))]

@@ -70,6 +70,8 @@ class RGBDObservation:
     stamp_s: float
     room_type: str
     categories: dict[int, str] = field(default_factory=dict)
+    pixels: dict[int, int] = field(default_factory=dict)
+    """Pixels of each visible instance (the same keys as ``categories``)."""
 
     def truth(self) -> SimTruth:
         """The frame's labels in the shared :class:`~sage.common.sim_truth.SimTruth` form."""
@@ -349,8 +351,9 @@ class SimCore:
         """
         T = self.camera_pose(base_pose)
         images = self._render(T, self._depth_rng)
-        counts = np.bincount(images.instance_ids.ravel())
-        visible = {int(i): self.world.categories[int(i)] for i in np.flatnonzero(counts) if i != 0}
+        ids = images.instance_ids.ravel()
+        counts = np.bincount(ids[ids > 0])  # most pixels are walls and floor: counting them costs 4x
+        pixels = {int(i): int(counts[i]) for i in np.flatnonzero(counts)}
         return RGBDObservation(
             rgb=images.rgb,
             depth=images.depth,
@@ -359,7 +362,8 @@ class SimCore:
             T_map_cam=T,
             stamp_s=self._time_s,
             room_type=self.ground_truth.room_type_in_view(images.depth, self.renderer.K, T),
-            categories=visible,
+            categories={i: self.world.categories[i] for i in pixels},
+            pixels=pixels,
         )
 
     def _render(self, T_map_cam: np.ndarray, noise: np.random.Generator | None = None) -> RenderedImages:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from matplotlib.path import Path as PolygonPath
@@ -29,6 +30,14 @@ from sage.services.sim.navgrid import clearance_m, grid_graph, navigable_mask, n
 
 _STEP_BACK_M = 0.05
 """How far a view's surface points move back toward the camera before their room is looked up."""
+
+
+@lru_cache(maxsize=8)
+def _sample_grid(shape: tuple[int, ...], stride_px: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column of every ``stride_px``-th pixel of an image (read-only: shared by every frame)."""
+    rows, cols = np.mgrid[0 : shape[0] : stride_px, 0 : shape[1] : stride_px]
+    rows.flags.writeable = cols.flags.writeable = False
+    return rows, cols
 
 
 @dataclass(frozen=True)
@@ -75,6 +84,7 @@ class GroundTruth:
             self.obstacles, self.room_ids > 0, base.radius_m, self.grid.resolution_m
         )
         self._rooms = {r.id: r for r in scene.rooms}
+        self._view_types, self._type_codes = self._room_type_raster()
         self._nearest: np.ndarray | None = None  # nearest obstacle cell of each cell, built on first contact
         by_object: dict[int, list[Solid]] = {}
         for s in solids:
@@ -84,6 +94,19 @@ class GroundTruth:
         self.instances = {
             obj.id: self._instance(obj.id, obj.category, obj.color_name) for obj in scene.objects
         }
+
+    def _room_type_raster(self) -> tuple[tuple[str, ...], np.ndarray]:
+        """The room types a view can show, sorted after "" (no room), and each cell's index into them.
+
+        Rooms of type "unknown" count as no room. One raster of small codes lets a view's cells be
+        counted per room type by one ``bincount``, whatever numbers the scene gave its rooms.
+        """
+        types = ("", *sorted({r.room_type for r in self._rooms.values() if r.room_type != "unknown"}))
+        code = {t: i for i, t in enumerate(types)}
+        codes = np.zeros(self.grid.shape, dtype=np.int32)
+        for rid, room in self._rooms.items():
+            codes[self.room_ids == rid] = code.get(room.room_type, 0)
+        return types, codes
 
     def _room_raster(self, rooms: Iterable[Room]) -> np.ndarray:
         gx, gy = self.grid.centers()
@@ -130,8 +153,8 @@ class GroundTruth:
         wall counts for the room it is seen from; looking from a hallway into a bedroom gives
         "bedroom". A view with no return, or only of "unknown" rooms, gives "".
         """
-        rows, cols = np.mgrid[0 : depth.shape[0] : stride_px, 0 : depth.shape[1] : stride_px]
-        z = depth[rows, cols]
+        rows, cols = _sample_grid(depth.shape, stride_px)
+        z = depth[::stride_px, ::stride_px]
         hit = np.isfinite(z) & (z > 0.0)
         if not hit.any():
             return ""
@@ -140,12 +163,10 @@ class GroundTruth:
         points -= _STEP_BACK_M * rays / np.maximum(np.linalg.norm(rays, axis=1, keepdims=True), 1e-9)
         iy, ix = self.grid.to_cells(points[:, :2])
         inside = (iy >= 0) & (iy < self.grid.rows) & (ix >= 0) & (ix < self.grid.cols)
-        counts: dict[str, int] = {}
-        for rid, n in zip(*np.unique(self.room_ids[iy[inside], ix[inside]], return_counts=True), strict=True):
-            room = self._rooms.get(int(rid))
-            if room is not None and room.room_type != "unknown":
-                counts[room.room_type] = counts.get(room.room_type, 0) + int(n)
-        return max(sorted(counts), key=lambda t: counts[t]) if counts else ""
+        per_type = np.bincount(self._type_codes[iy[inside], ix[inside]], minlength=len(self._view_types))
+        per_type[0] = 0
+        best = int(np.argmax(per_type))  # the first of the commonest: ties go to the type sorted first
+        return self._view_types[best] if per_type[best] > 0 else ""
 
     def instances_of(self, category: str) -> list[InstanceInfo]:
         return [i for i in self.instances.values() if i.category == category]

@@ -29,11 +29,9 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Literal, get_args
-
-import numpy as np
 
 from sage.common.schemas import Header
 from sage.services.coordinator.commands import (
@@ -225,7 +223,7 @@ class RobotStages:
             if self.render == "camera" or self._frame_read(now):
                 self._frame, self._frame_tick = self.sim.render_rgbd(), self._ticks
                 self._rendered += 1
-                _record_visibility(self._visible, self._frame.instance_ids)
+                _record_visibility(self._visible, self._frame.pixels)
         frame = self._frame
         if frame is not None:
             reading = [name for name in FRAME_READERS if clocks[name].due(now)]
@@ -408,8 +406,7 @@ def check_runner_settings(step_s: float, render: str) -> None:
         raise ValueError(f"render must be one of {', '.join(get_args(RenderPolicy))}, got {render!r}")
 
 
-def _record_visibility(best: dict[int, int], instance_ids: np.ndarray) -> None:
+def _record_visibility(best: dict[int, int], pixels: Mapping[int, int]) -> None:
     """Keep, per instance, the largest pixel count it had in any frame (ground truth for failure modes)."""
-    counts = np.bincount(instance_ids.ravel())
-    for iid in np.flatnonzero(counts[1:]) + 1:
-        best[int(iid)] = max(best.get(int(iid), 0), int(counts[iid]))
+    for iid, n in pixels.items():
+        best[iid] = max(best.get(iid, 0), n)

@@ -2,8 +2,8 @@
 
 * **render**: RGB + depth + instance ids per frame at 320x240 and 640x480, from random navigable poses
   of a generated home (median over frames; frames per second = 1 / median), for each camera backend
-  (``--renderers``, default both: the Open3D ray caster and the raster renderer), frame by frame in
-  turn so that both see the same load.
+  (``--renderers``, default both: the Open3D ray caster and the raster renderer), in turn by blocks
+  of ten frames so that both see the same load.
 * **generate**: ``generate_scene`` for several seeds (median and worst).
 * **lidar + map**: one 360-beam scan into the log-odds mapper.
 * **loop**: the synchronous runner's shape: ``step(0.1)`` with a frame rendered every step (camera
@@ -72,6 +72,12 @@ def _median_ms(samples: list[float]) -> float:
     return round(1000.0 * statistics.median(samples), 3)
 
 
+_BLOCK_FRAMES = 10
+"""Frames each backend renders in turn: blocks, not single frames, so that drifting load falls on both
+alike while neither times its frames in caches the other's frame just flushed (a 16 ms ray cast
+evicts what a 3 ms raster frame reuses; one backend is what a simulator runs)."""
+
+
 def _render(
     scene_seed: int, width: int, height: int, frames: int, threads: int, renderers: tuple[RendererName, ...]
 ) -> dict[str, Any]:
@@ -82,13 +88,14 @@ def _render(
     }
     wall: dict[str, list[float]] = {name: [] for name in renderers}
     cpu: dict[str, list[float]] = {name: [] for name in renderers}
-    for _ in range(frames):
+    for first in range(0, frames, _BLOCK_FRAMES):
         for name, sim in sims.items():  # same seed, same poses: every backend renders the same views
-            sim.reset()
-            start, start_cpu = time.perf_counter(), time.process_time()
-            sim.render_rgbd()
-            wall[name].append(time.perf_counter() - start)
-            cpu[name].append(time.process_time() - start_cpu)
+            for _ in range(min(_BLOCK_FRAMES, frames - first)):
+                sim.reset()
+                start, start_cpu = time.perf_counter(), time.process_time()
+                sim.render_rgbd()
+                wall[name].append(time.perf_counter() - start)
+                cpu[name].append(time.process_time() - start_cpu)
     results: dict[str, Any] = {}
     for name in renderers:
         ms, cpu_ms = _median_ms(wall[name]), _median_ms(cpu[name])

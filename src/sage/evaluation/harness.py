@@ -1,8 +1,8 @@
 """``sage eval``: run an experiment's episodes in parallel worker processes, resumably.
 
 The parent plans every (arm, scene, start) episode, skips the queries already in ``results.jsonl``,
-and hands the rest to a pool of ``spawn`` worker processes, one episode per task. Each worker builds
-its own cores (the text encoder loads once per worker process and is cached there) and sends one JSON
+and hands the rest to a pool of worker processes, one episode per task (forked from the parent where
+that is safe, spawned otherwise: :func:`start_method`). Each worker builds its own cores (the text encoder loads once per worker process and is cached there) and sends one JSON
 line per judged query back through a queue; only the parent writes the file (flush + fsync per line),
 so an interrupted run resumes where it stopped and gives the same totals. Between processes only JSON
 text travels (tasks and records), never pickled objects of ours.
@@ -16,6 +16,7 @@ import multiprocessing
 import os
 import queue
 import sys
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -47,6 +48,9 @@ log = logging.getLogger(__name__)
 _worker_queue: Any = None
 _DRAIN_TIMEOUT_S = 30.0
 """How long to wait for the last records after every worker finished (they are normally already queued)."""
+_POLL_S = 0.05
+"""How long the parent waits for a record before it looks at the finished episodes: short, because a
+run is over only once the last episode is seen to be done, and the parent does nothing else."""
 
 
 @dataclass
@@ -64,6 +68,8 @@ class SessionSummary:
     sim_s: float = 0.0
     failed_episodes: list[str] = field(default_factory=list)
     interrupted: bool = False
+    start_method: str | None = None
+    """How the worker processes started ("fork" or "spawn"); None when the episodes ran in this process."""
 
     def throughput(self) -> dict[str, float]:
         """Episodes and queries per hour of wall time; sim seconds per wall second; CPU per query."""
@@ -188,6 +194,7 @@ def run_evaluation(
     if max_episodes is not None:
         todo = todo[:max_episodes]
     n_workers = workers or config.workers
+    method = start_method()  # before the progress bar starts its monitor thread (the children never use it)
     session = SessionSummary(
         started=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         code_version=version,
@@ -232,7 +239,7 @@ def run_evaluation(
         if n_workers == 1 or len(tasks) <= 1:
             _run_here(tasks, write, session)
         else:
-            _run_pool(tasks, write, session, n_workers)
+            _run_pool(tasks, write, session, n_workers, method)
     except KeyboardInterrupt:
         session.interrupted = True
         raise
@@ -260,9 +267,14 @@ def _run_here(
 
 
 def _run_pool(
-    tasks: list[EpisodeTask], write: Callable[[dict[str, Any]], None], session: SessionSummary, workers: int
+    tasks: list[EpisodeTask],
+    write: Callable[[dict[str, Any]], None],
+    session: SessionSummary,
+    workers: int,
+    method: str,
 ) -> None:
-    ctx = multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context(method)
+    session.start_method = method
     records: Any = ctx.Queue()
     expected = {t.spec.episode_id: len(t.spec.queries) - len(t.skip) for t in tasks}
     received: dict[str, int] = dict.fromkeys(expected, 0)
@@ -274,13 +286,13 @@ def _run_pool(
         idle_s = 0.0
         while futures or any(received[e] < expected[e] for e in finished):
             try:
-                record = json.loads(records.get(timeout=0.2))
+                record = json.loads(records.get(timeout=_POLL_S))
                 received[record["episode"]] += 1
                 write(record)
                 idle_s = 0.0
                 continue
             except queue.Empty:
-                idle_s += 0.2
+                idle_s += _POLL_S
             if not futures and idle_s > _DRAIN_TIMEOUT_S:
                 missing = {e: expected[e] - received[e] for e in finished if received[e] < expected[e]}
                 raise RuntimeError(f"workers finished but records never arrived: {missing}")
@@ -295,6 +307,27 @@ def _run_pool(
                     session.episodes_run += 1
                     expected[task.spec.episode_id] = int(future.result())
                     finished.add(task.spec.episode_id)
+
+
+_FORK_UNSAFE_MODULES = ("torch", "zenoh", "moderngl")
+"""Libraries whose threads or contexts a forked child inherits half-alive: a parent that imported one
+spawns its workers instead."""
+
+
+def start_method() -> str:
+    """``fork`` where the parent is plain enough to copy, else ``spawn``.
+
+    A spawned worker re-imports the harness (numpy, scipy, Open3D: about 1.5 s on the 2-core machine)
+    before its first episode, which is most of a short run's start-up; a forked one starts with the
+    parent's modules already loaded. Forking is safe only from a process that runs no other Python
+    thread and holds none of the native runtimes in ``_FORK_UNSAFE_MODULES`` (torch's thread pools,
+    Zenoh's async runtime, a GL context): ``sage eval`` from the command line is such a process, a test
+    session or a notebook that used the stack usually is not. BLAS's worker threads are re-made in the
+    child by OpenBLAS's own fork handler. Results do not depend on the method (tested).
+    """
+    if sys.platform != "linux" or threading.active_count() > 1:
+        return "spawn"
+    return "spawn" if any(m in sys.modules for m in _FORK_UNSAFE_MODULES) else "fork"
 
 
 def _init_worker(records: Any) -> None:

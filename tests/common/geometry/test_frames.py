@@ -24,6 +24,20 @@ def test_camera_to_map_applies_rotation_then_translation() -> None:
     np.testing.assert_allclose(camera_to_map(np.array([[1.0, 0.0, 0.0]]), T), [[1.0, 3.0, 0.5]], atol=1e-15)
 
 
+def test_camera_to_map_rounds_as_the_einsum_it_replaced() -> None:
+    # recorded runs lifted their points with np.einsum("ij,nj->ni"); the written-out sums keep every bit
+    rng = np.random.default_rng(3)
+    for k in range(5):
+        R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        T = np.eye(4)
+        T[:3, :3] = R * np.sign(np.linalg.det(R))
+        T[:3, 3] = rng.normal(size=3) * 10.0
+        points = rng.normal(size=(1000, 3)) * 10.0 ** rng.uniform(-3, 2, size=(1000, 1))
+        expected = np.einsum("ij,nj->ni", T[:3, :3], points) + T[:3, 3]
+        assert np.array_equal(camera_to_map(points, T), expected), k
+    assert camera_to_map(np.zeros((0, 3)), np.eye(4)).shape == (0, 3)
+
+
 def test_rigid_inverse_undoes_the_transform() -> None:
     T = _pose(0.7, (1.0, -2.0, 0.3))
     np.testing.assert_allclose(rigid_inverse(T) @ T, np.eye(4), atol=1e-15)

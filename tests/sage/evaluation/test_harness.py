@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
+import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +16,7 @@ import pytest
 from sage.common.config import ConfigError
 from sage.evaluation.config import EvalConfig, load_eval_config
 from sage.evaluation.episode import TIMING_FIELDS
-from sage.evaluation.harness import run_evaluation
+from sage.evaluation.harness import run_evaluation, start_method
 from sage.evaluation.metrics import group_by_arm, summarize_arm
 from sage.evaluation.report import write_report
 from sage.evaluation.results import RESULTS_FILE, ResultStore, read_run_json
@@ -178,8 +181,55 @@ def test_worker_pool_matches_one_process(tmp_path: Path) -> None:
     config = _config(tmp_path, ORACLE_ONLY)
     pooled = run_evaluation(config, tmp_path / "pool", progress=False)
     assert pooled.workers == 2 and pooled.queries_written == 6
-    run_evaluation(config, tmp_path / "one", workers=1, progress=False)
+    assert pooled.start_method == start_method()  # spawn once this test process has imported Zenoh
+    one = run_evaluation(config, tmp_path / "one", workers=1, progress=False)
+    assert one.start_method is None
     assert _numbers(tmp_path / "pool") == _numbers(tmp_path / "one")
+
+
+def test_forked_workers_from_the_command_line_match_one_process(tmp_path: Path) -> None:
+    # `sage eval` in a fresh process forks its workers; their SAGE queries equal those run in this one
+    path = tmp_path / "config.yaml"
+    raster = "  sim.raycast_threads: 1\n  sim.renderer: raster\n"
+    path.write_text(TINY.replace("workers: 1", "workers: 2").replace("  sim.raycast_threads: 1\n", raster))
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sage",
+            "eval",
+            "--config",
+            str(path),
+            "--out",
+            str(tmp_path / "cli"),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    sessions = read_run_json(tmp_path / "cli")["sessions"]  # type: ignore[index]
+    assert sessions[-1]["start_method"] == "fork" and sessions[-1]["queries_written"] == 4
+    run_evaluation(load_eval_config(str(path)), tmp_path / "one", workers=1, progress=False)
+    assert _numbers(tmp_path / "cli") == _numbers(tmp_path / "one")
+
+
+def test_workers_fork_only_from_a_plain_process(monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in ("torch", "zenoh", "moderngl"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.setattr(threading, "active_count", lambda: 1)  # earlier tests may have left threads
+    assert start_method() == "fork"
+    monkeypatch.setitem(sys.modules, "zenoh", sys)  # any module object: only its presence counts
+    assert start_method() == "spawn"
+    monkeypatch.delitem(sys.modules, "zenoh")
+    monkeypatch.setattr(threading, "active_count", lambda: 2)
+    assert start_method() == "spawn"
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    monkeypatch.setattr(sys, "platform", "darwin")
+    assert start_method() == "spawn"
 
 
 def test_partial_run_then_the_rest(tmp_path: Path) -> None:

@@ -7,8 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from sage.common.geometry.camera import backproject
+from sage.common.geometry.frames import camera_to_map
 from sage.common.scene import MeshData, ObjectPose, Part, SceneObject
-from sage.services.sim.config import BaseConfig, GroundTruthConfig
+from sage.scenes.generator import generate_scene
+from sage.services.sim.config import BaseConfig, GroundTruthConfig, SimConfig
+from sage.services.sim.core import SimCore
 from sage.services.sim.ground_truth import GroundTruth, visible_pixels
 
 
@@ -156,3 +160,54 @@ def test_visible_pixels_count_instance_ids() -> None:
     assert visible_pixels([], image) == {}
     with pytest.raises(ValueError, match="int32 HxW"):
         visible_pixels([1], image.astype(np.int64))
+
+
+def _room_type_by_room(gt: GroundTruth, depth: np.ndarray, K: np.ndarray, T: np.ndarray) -> str:
+    """The definition ``room_type_in_view`` counts by: each sampled surface point's room, then per type."""
+    rows, cols = np.mgrid[0 : depth.shape[0] : 4, 0 : depth.shape[1] : 4]
+    z = depth[rows, cols]
+    hit = np.isfinite(z) & (z > 0.0)
+    if not hit.any():
+        return ""
+    points = camera_to_map(backproject(cols[hit], rows[hit], z[hit], K), T)
+    rays = points - T[:3, 3]
+    points -= 0.05 * rays / np.maximum(np.linalg.norm(rays, axis=1, keepdims=True), 1e-9)
+    iy, ix = gt.grid.to_cells(points[:, :2])
+    inside = (iy >= 0) & (iy < gt.grid.rows) & (ix >= 0) & (ix < gt.grid.cols)
+    rooms = {r.id: r for r in gt.scene.rooms}
+    counts: dict[str, int] = {}
+    for rid, n in zip(*np.unique(gt.room_ids[iy[inside], ix[inside]], return_counts=True), strict=True):
+        room = rooms.get(int(rid))
+        if room is not None and room.room_type != "unknown":
+            counts[room.room_type] = counts.get(room.room_type, 0) + int(n)
+    return max(sorted(counts), key=lambda t: counts[t]) if counts else ""
+
+
+@pytest.mark.parametrize("seed", [0, 7])
+def test_the_room_type_in_view_counts_per_type_whatever_the_room_ids(seed: int) -> None:
+    # generated homes, then the same home with huge room ids and one room of type "unknown"
+    scene = generate_scene(seed)
+    renumbered = scene.model_copy(
+        update={
+            "rooms": [
+                r.model_copy(
+                    update={"id": r.id * 1_000_003, "room_type": "unknown" if k == 1 else r.room_type}
+                )
+                for k, r in enumerate(scene.rooms)
+            ],
+            "doors": [
+                d.model_copy(update={"room_ids": tuple(i * 1_000_003 for i in d.room_ids)})
+                for d in scene.doors
+            ],
+        }
+    )
+    for home in (scene, renumbered):
+        sim = SimCore(home, SimConfig(), seed=seed)
+        types = set()
+        for _ in range(25):
+            sim.reset()
+            frame = sim.render_rgbd()
+            expected = _room_type_by_room(sim.ground_truth, frame.depth, frame.K, frame.T_map_cam)
+            assert frame.room_type == expected
+            types.add(expected)
+        assert len(types) >= 2  # the views were of several rooms
