@@ -2,8 +2,9 @@
 
 The parent plans every (arm, scene, start) episode, skips the queries already in ``results.jsonl``,
 and hands the rest to a pool of worker processes, one episode per task (forked from the parent where
-that is safe, spawned otherwise: :func:`start_method`). Each worker builds its own cores (the text encoder loads once per worker process and is cached there) and sends one JSON
-line per judged query back through a queue; only the parent writes the file (flush + fsync per line),
+that is safe, spawned otherwise: :func:`start_method`). Each worker builds its own cores (the text
+encoder loads once per worker process and is cached there) and sends one JSON line per judged query
+back through a queue; only the parent writes the file (flush + fsync per line),
 so an interrupted run resumes where it stopped and gives the same totals. Between processes only JSON
 text travels (tasks and records), never pickled objects of ours.
 """
