@@ -94,11 +94,22 @@ def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
     The remainder is exact (no rounding), so an angle already in [-pi, pi] comes back unchanged and the
     simulator can wrap its heading every step without drifting. Exactly +-pi stays as it is; larger odd
     multiples of pi go to the even ``n`` (``math.remainder``'s tie rule). Arrays get the same values
-    element-wise: ``fmod`` is exact, and so is folding its result once by ``2 pi`` (Sterbenz).
+    element-wise: ``fmod`` is exact, and so is folding its result once by ``2 pi`` (Sterbenz). Arrays
+    within one turn of zero, such as a difference of two wrapped headings, take a shortcut with the same
+    bits: there ``fmod`` returns its argument and no fold lands on a tie.
     """
     if not isinstance(angle, np.ndarray):
         return math.remainder(angle, TWO_PI)
     a = angle.astype(np.float64, copy=False)
+    if a.size:
+        lo, hi = a.min(), a.max()  # NaN fails both tests below
+        if lo > -TWO_PI and hi < TWO_PI:
+            r = a.copy()
+            if hi > math.pi:
+                np.subtract(r, TWO_PI, out=r, where=a > math.pi)
+            if lo < -math.pi:
+                np.add(r, TWO_PI, out=r, where=a < -math.pi)
+            return r
     r = np.fmod(a, TWO_PI)
     r = np.where(r > math.pi, r - TWO_PI, np.where(r < -math.pi, r + TWO_PI, r))
     # a tie (r is +-pi) goes to the even multiple: flip it when fmod took an odd number of turns

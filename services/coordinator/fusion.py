@@ -8,6 +8,8 @@ dropped contributes a factor of one, i.e. the product runs over the remaining so
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from sage.common.geometry.grid import UNKNOWN, GridGeometry
@@ -65,6 +67,34 @@ def aggregated_cost(
     weight = np.where(known, np.exp(-np.square(dist) / (2.0 * sigma_cost_m**2)), 0.0)
     total = weight.sum(axis=1)
     return np.where(total > 0.0, (cost * weight).sum(axis=1) / np.maximum(total, 1e-12), 0.0)
+
+
+class NodeCosts:
+    """:func:`aggregated_cost` of the node positions asked about since the SLAM grid last changed.
+
+    The cost reads a disk of cells around each node, and it depends on nothing but the node's position and
+    the grid. Between grid updates most frontier centroids stay where they were (they move only where the
+    map grew), so each tick computes the new positions only. A row of :func:`aggregated_cost` does not
+    depend on the others, so a cost is the same whether it was computed alone or among other nodes.
+    """
+
+    def __init__(self) -> None:
+        self._cost: dict[tuple[float, float], float] = {}
+
+    def clear(self) -> None:
+        """Forget every cost: the grid, or its costmap, changed."""
+        self._cost = {}
+
+    def costs(self, node_xy: np.ndarray, compute: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+        """The cost of each of N nodes, ``compute`` called on the ones not known; only these N are kept."""
+        keys: list[tuple[float, float]] = [(x, y) for x, y in node_xy.tolist()]
+        cost = self._cost
+        missing = [i for i, key in enumerate(keys) if key not in cost]
+        if missing:
+            cost.update(zip([keys[i] for i in missing], compute(node_xy[missing]).tolist(), strict=True))
+        values = [cost[key] for key in keys]
+        self._cost = dict(zip(keys, values, strict=True))
+        return np.array(values, dtype=np.float64)
 
 
 def cost_weight(normalised_cost: np.ndarray, lambda_cost: float, min_weight: float) -> np.ndarray:

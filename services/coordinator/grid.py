@@ -93,6 +93,24 @@ _NEAR_EDGE = 1e-12
 """Relative margin within which ``sqrt(x^2 + y^2)`` (a few ulp from ``hypot``) cannot decide a comparison."""
 
 
+@lru_cache(maxsize=32)
+def _disk_ring(radius_m: float, resolution_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """For the offsets of ``disk_offsets(radius_m + resolution_m)``: which are within ``radius_m`` of
+    any point of the centre cell (the centre cell itself included), and the indices of those that are
+    within it for some points only (the ring where a point's place in its cell decides).
+
+    A point lies at most half a cell diagonal from its cell's centre, so an offset whose centre is
+    nearer than ``radius_m`` by more than that is always inside, and one farther by more is never.
+    """
+    dr, dc, dist = disk_offsets(radius_m + resolution_m, resolution_m)
+    half_diagonal = math.sqrt(0.5) * resolution_m * (1.0 + 1e-6)
+    sure = (dist + half_diagonal < radius_m) | ((dr == 0) & (dc == 0))
+    ring = np.flatnonzero(~sure & (dist - half_diagonal <= radius_m + 1e-9))
+    sure.setflags(write=False)
+    ring.setflags(write=False)
+    return sure, ring
+
+
 def disk_cells(
     geometry: GridGeometry, xy_m: np.ndarray, radius_m: float, distances: bool = True
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -101,7 +119,8 @@ def disk_cells(
     Distances are measured from the points themselves, not from their cells' centres; the cell containing
     a point always counts, however small the radius. Rows and cols of cells outside the grid are
     clipped, so they are safe to index with; the mask says which to use. Without ``distances`` the
-    fourth array is empty: the mask is the same, decided with a square root (several times faster than
+    fourth array is empty: the mask is the same, decided for the ring of cells that a point's place in
+    its cell can move in or out (:func:`_disk_ring`) only, with a square root (several times faster than
     ``hypot``) and with ``hypot`` only for the cells too close to the edge for the square root to tell.
     """
     res = geometry.resolution_m
@@ -109,24 +128,29 @@ def disk_cells(
     fx = (xy_m[:, 0] - geometry.origin_x_m) / res
     fy = (xy_m[:, 1] - geometry.origin_y_m) / res
     cols0, rows0 = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
-    # Offsets from each point to the centres of the disk's cells, in cells.
-    ox = (cols0 + 0.5 - fx)[:, None] + dc[None, :]
-    oy = (rows0 + 0.5 - fy)[:, None] + dr[None, :]
     edge = radius_m + 1e-9
     if distances:
+        # Offsets from each point to the centres of the disk's cells, in cells.
+        ox = (cols0 + 0.5 - fx)[:, None] + dc[None, :]
+        oy = (rows0 + 0.5 - fy)[:, None] + dr[None, :]
         dist = np.hypot(ox, oy) * res
-        inside = dist <= edge
+        valid = (dist <= edge) | ((dr == 0) & (dc == 0))[None, :]
     else:
         dist = np.zeros((0, 0))
+        sure, ring = _disk_ring(radius_m, res)
+        ox = (cols0 + 0.5 - fx)[:, None] + dc[ring][None, :]
+        oy = (rows0 + 0.5 - fy)[:, None] + dr[ring][None, :]
         approx = np.sqrt(ox * ox + oy * oy) * res
-        inside = approx <= edge
+        in_ring = approx <= edge
         unsure = np.abs(approx - edge) <= _NEAR_EDGE * edge
         if unsure.any():
-            inside[unsure] = np.hypot(ox[unsure], oy[unsure]) * res <= edge
-    valid = inside | ((dr == 0) & (dc == 0))[None, :]
+            in_ring[unsure] = np.hypot(ox[unsure], oy[unsure]) * res <= edge
+        valid = np.empty((xy_m.shape[0], dr.size), dtype=bool)
+        valid[:] = sure
+        valid[:, ring] = in_ring
     rows = rows0[:, None] + dr[None, :]
     cols = cols0[:, None] + dc[None, :]
-    margin = int(np.abs(dr).max(initial=0))
+    margin = math.ceil((radius_m + res) / res)  # no offset of disk_offsets is larger
     if rows0.size and not (
         rows0.min() >= margin
         and rows0.max() < geometry.rows - margin

@@ -34,6 +34,8 @@ from sage.common.geometry.frames import wrap_angle
 from sage.common.geometry.grid import OCCUPIED, GridGeometry
 
 _FREE_CODE, _OCCUPIED_CODE, _OUTSIDE_CODE = 0, 1, 2
+_FIRST_CHUNK_SAMPLES = 64
+"""Samples per ray read before the first check for rays still free (3.2 m at 5 cm cells)."""
 
 
 @dataclass(frozen=True)
@@ -220,22 +222,11 @@ class VisibilityCaster:
         # Rays: one per angular bin of the field of view (a margin of a bin or two), sampled up to the range.
         bins = self._bin_span(yaw_rad, hfov_rad)
         n_s = int(np.searchsorted(self._sample_range, range_m, side="right"))
-        ray_codes = codes.ravel()[centre + self._ray_flat[bins, :n_s]]
-        blocked = ray_codes != _FREE_CODE
-        if codes.ravel()[centre] == _OCCUPIED_CODE:  # the sensor's own cell never blocks
-            blocked &= ~self._ray_own_cell[bins, :n_s]
+        first, hit = self._first_blocked(codes.ravel(), centre, bins, n_s)  # cells closer are not occluded
         ray_index = np.arange(bins.size)
-        if n_s:
-            first = np.argmax(blocked, axis=1)
-            stopped = blocked[ray_index, first]
-            hit = stopped & (ray_codes[ray_index, first] == _OCCUPIED_CODE)
-        else:
-            first = np.zeros(bins.size, dtype=np.int64)
-            stopped = hit = np.zeros(bins.size, dtype=bool)
-        free_sample = np.where(stopped, first, n_s)  # cells closer than this sample are not occluded
 
         # Cells: per bin, the prefix of its run (sorted by distance) closer than its ray's free distance.
-        n_kept = self._prefix[bins, free_sample]
+        n_kept = self._prefix[bins, first]
         run_offset = np.cumsum(n_kept) - n_kept
         index = np.repeat(self._bin_start[bins] - run_offset, n_kept) + np.arange(int(n_kept.sum()))
         rows = row0 + self._cell_dr[index]
@@ -279,6 +270,37 @@ class VisibilityCaster:
         angle = np.concatenate([cell_angle[keep], hit_angle])
         bearing = np.concatenate([[0.0], wrap_angle(angle - yaw_rad)])
         return VisibleCells(rows_out, cols_out, range_out, bearing, reach_out), angle
+
+    def _first_blocked(
+        self, codes: np.ndarray, centre: int, bins: np.ndarray, n_s: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per ray of ``bins``: its first sample that is not free (``n_s`` if none) and whether that
+        sample is an occupied cell (not the grid's border).
+
+        The samples are read in chunks that double in length, and only the rays still free go on to the
+        next chunk: indoors most rays stop at a wall within a few metres, so most of the range is never
+        read. The answer is the same as reading every sample at once.
+        """
+        first = np.full(bins.size, n_s, dtype=np.int64)
+        hit = np.zeros(bins.size, dtype=bool)
+        own_occupied = codes[centre] == _OCCUPIED_CODE  # the sensor's own cell never blocks
+        active = np.arange(bins.size)
+        start, length = 0, _FIRST_CHUNK_SAMPLES
+        while active.size and start < n_s:
+            stop = min(n_s, start + length)
+            ray_codes = codes[centre + self._ray_flat[bins[active], start:stop]]
+            blocked = ray_codes != _FREE_CODE
+            if own_occupied:
+                blocked &= ~self._ray_own_cell[bins[active], start:stop]
+            at = np.argmax(blocked, axis=1)
+            rows = np.arange(active.size)
+            stopped = blocked[rows, at]
+            done = active[stopped]
+            first[done] = start + at[stopped]
+            hit[done] = ray_codes[rows[stopped], at[stopped]] == _OCCUPIED_CODE
+            active = active[~stopped]
+            start, length = stop, 2 * length
+        return first, hit
 
     def _bin_span(self, yaw_rad: float, hfov_rad: float) -> np.ndarray:
         """The contiguous (modulo n) run of angular bins covering the field of view, a bin or two more."""

@@ -28,6 +28,7 @@ from .detections import DetectionTrack, DetectionTracker
 from .exploration_map import ExplorationMap, explored_values, inflated_values
 from .frontiers import FrontierTracker
 from .fusion import (
+    NodeCosts,
     aggregated_cost,
     cost_weight,
     exploration_scores,
@@ -90,6 +91,7 @@ class SearchWorld:
         self._frontier_dirty: Box | None = None
         self._occupancy_version = 0
         self._path_distance = PathDistance()
+        self._frontier_costs = NodeCosts()
 
     # ----------------------------------------------------------------------------------------- inputs
 
@@ -128,6 +130,8 @@ class SearchWorld:
                 occupancy = self.occupancy
             changed = union_boxes(moved_cells, changed_obstacles)
         self._frontier_dirty = union_boxes(self._frontier_dirty, changed)
+        if changed is not None:
+            self._frontier_costs.clear()
         self.exploration.set_geometry(geometry)
         self.value_map.set_geometry(geometry)
         for rmap in self.relevance.values():
@@ -215,7 +219,7 @@ class SearchWorld:
         explored = explored_values(self.occupancy[window], self.exploration.seen[window])
         inflated = inflated_values(explored, self.obstacles.distance_m[window], self.config.clearance_m)
         self.frontier_tracker.refresh(inflated, r0, c0, out)
-        self.frontier_tracker.cluster(self.geometry, self.exploration.seen_box)
+        self.frontier_tracker.cluster(self.geometry)
 
     def score_nodes(self, now_s: float) -> None:
         """Steps 4 to 6 of the pipeline: frontier and memory nodes scored, filtered and ranked into the
@@ -269,15 +273,19 @@ class SearchWorld:
             ]
         fx, fs = f_xy[keep_f], np.maximum(f_score[keep_f], cfg.frontiers.score_floor)
         w_prox = proximity_weight(node_distance(fx, robot_xy), cfg.fusion.alpha_prox, cfg.fusion.r_prox_m)
-        c_hat = aggregated_cost(
+        geometry, occupancy, distance_m = self.geometry, self.occupancy, self.obstacles.distance_m
+        c_hat = self._frontier_costs.costs(
             fx,
-            self.geometry,
-            self.occupancy,
-            self.obstacles.distance_m,
-            cfg.robot_radius_m,
-            cfg.costmap,
-            cfg.fusion.r_cost_m,
-            cfg.fusion.sigma_cost_m,
+            lambda xy: aggregated_cost(
+                xy,
+                geometry,
+                occupancy,
+                distance_m,
+                cfg.robot_radius_m,
+                cfg.costmap,
+                cfg.fusion.r_cost_m,
+                cfg.fusion.sigma_cost_m,
+            ),
         )
         w_cost = cost_weight(c_hat, cfg.fusion.lambda_cost, cfg.fusion.min_cost_weight)
         f_fused = exploration_scores(fs, cfg.fusion.beta, w_prox, w_cost)

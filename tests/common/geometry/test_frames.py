@@ -116,3 +116,20 @@ def test_arrays_and_scalars_agree_with_math_remainder_bit_for_bit() -> None:
     np.testing.assert_array_equal(wrap_angle(angles), expected)
     np.testing.assert_array_equal(np.signbit(wrap_angle(angles)), np.signbit(expected))
     assert isinstance(wrap_angle(1.0), float)
+
+
+def test_arrays_within_one_turn_take_the_shortcut_with_the_same_bits() -> None:
+    # a difference of two wrapped headings lies in (-2 pi, 2 pi): the shortcut must match the full rule
+    rng = np.random.default_rng(1)
+    edges = [math.pi, -math.pi, np.nextafter(math.pi, 4.0), np.nextafter(-math.pi, -4.0), 1.5 * math.pi]
+    edges += [np.nextafter(2 * math.pi, 0.0), np.nextafter(-2 * math.pi, 0.0), -0.0]
+    for angles in (
+        rng.uniform(-2 * math.pi, 2 * math.pi, 20_000),
+        np.array(edges),
+        rng.uniform(0.0, 6.0, 99),
+    ):
+        expected = np.array([math.remainder(a, 2 * math.pi) for a in angles])
+        np.testing.assert_array_equal(wrap_angle(angles), expected)
+        np.testing.assert_array_equal(np.signbit(wrap_angle(angles)), np.signbit(expected))
+    assert np.isnan(wrap_angle(np.array([0.5, np.nan]))[1])
+    assert wrap_angle(np.zeros(0)).shape == (0,)

@@ -7,7 +7,7 @@ import pytest
 
 from sage.common.geometry.grid import GridGeometry
 from sage.services.coordinator.config import FrontierConfig
-from sage.services.coordinator.frontiers import FrontierTracker, cluster_centroids, frontier_mask, match_ids
+from sage.services.coordinator.frontiers import FrontierTracker, frontier_mask, label_clusters, match_ids
 
 U, F, W = -1, 0, 100  # unknown, free, wall
 
@@ -33,22 +33,40 @@ def test_frontier_cells_are_free_cells_with_an_unknown_4_neighbour():
 
 
 def test_one_8_connected_cluster_and_its_centroid():
-    # (3,2) and (2,3) touch diagonally, so the six cells form one cluster.
+    # (3,2) and (2,3) touch diagonally, so the six cells form one cluster, first met at (1,4).
     # Eq. 10: rows (3+3+3+2+2+1)/6 = 14/6, cols (0+1+2+3+4+4)/6 = 14/6.
-    centroids, sizes = cluster_centroids(frontier_mask(GRID), min_cells=5, max_cells=500)
-    assert sizes.tolist() == [6]
-    assert centroids[0] == pytest.approx([14 / 6, 14 / 6])
+    rows, cols, labels, clusters = label_clusters(frontier_mask(GRID), 0, 0, GRID.shape[1])
+    assert list(zip(rows.tolist(), cols.tolist(), strict=True)) == [
+        (1, 4),
+        (2, 3),
+        (2, 4),
+        (3, 0),
+        (3, 1),
+        (3, 2),
+    ]
+    assert len(clusters) == 1 and labels.tolist() == [1] * 6
+    (cluster,) = clusters
+    assert cluster.size == 6 and cluster.first_cell == 1 * 6 + 4 and cluster.box == (1, 3, 0, 4)
+    assert (cluster.sum_rows / 6, cluster.sum_cols / 6) == pytest.approx((14 / 6, 14 / 6))
+    # a window's clusters are reported in grid indices
+    shifted = label_clusters(frontier_mask(GRID), 10, 20, 40)[3][0]
+    assert shifted.box == (11, 13, 20, 24) and shifted.first_cell == 11 * 40 + 24
+    assert shifted.sum_rows == cluster.sum_rows + 60 and shifted.sum_cols == cluster.sum_cols + 120
 
 
 def test_clusters_outside_the_size_limits_are_dropped():
-    mask = np.zeros((10, 10), dtype=bool)
-    mask[1, 1:4] = True  # 3 cells: below N_min
-    mask[5, 0:7] = True  # 7 cells: kept
-    mask[8, 0:10] = True  # 10 cells: above N_max
-    centroids, sizes = cluster_centroids(mask, min_cells=5, max_cells=8)
-    assert sizes.tolist() == [7]
-    assert centroids[0] == pytest.approx([5.0, 3.0])
-    assert cluster_centroids(np.zeros((4, 4), dtype=bool), 1, 10)[1].size == 0
+    grid = np.full((10, 10), U, dtype=np.int8)  # free cells in unknown space: every one is a frontier
+    grid[1, 1:4] = F  # 3 cells: below N_min
+    grid[5, 0:7] = F  # 7 cells: kept
+    grid[8, 0:10] = F  # 10 cells: above N_max
+    geometry = GridGeometry(10, 10, 1.0, -0.5, -0.5)  # cell centres at the indices
+    tracker = FrontierTracker(FrontierConfig(min_cluster_cells=5, max_cluster_cells=8))
+    tracker.set_geometry(geometry)
+    tracker.refresh(grid, 0, 0, (0, 9, 0, 9))
+    (kept,) = tracker.cluster(geometry)
+    assert kept.size_cells == 7 and (kept.y_m, kept.x_m) == pytest.approx((5.0, 3.0))
+    tracker.reset()
+    assert tracker.cluster(geometry) == []
 
 
 def test_ids_follow_the_nearest_old_centroid_one_to_one():
@@ -71,7 +89,7 @@ def place(tracker: FrontierTracker, geometry: GridGeometry, row0: int, col0: int
     window[row0 : row0 + GRID.shape[0], col0 : col0 + GRID.shape[1]] = GRID
     whole = (0, geometry.rows - 1, 0, geometry.cols - 1)
     tracker.refresh(window, 0, 0, whole)
-    return tracker.cluster(geometry, whole)
+    return tracker.cluster(geometry)
 
 
 def test_tracker_reports_map_coordinates_and_keeps_ids_as_the_frontier_moves():
@@ -114,5 +132,14 @@ def test_refreshing_only_changed_boxes_equals_computing_everything():
         )
         win = (max(0, out[0] - 1), min(59, out[1] + 1), max(0, out[2] - 1), min(79, out[3] + 1))
         incremental.refresh(grid[win[0] : win[1] + 1, win[2] : win[3] + 1], win[0], win[2], out)
+        # clusters that merged, split, shrank or vanished are labelled again; the rest are kept
+        assert set(incremental._clusters.values()) == set(label_clusters(frontier_mask(grid), 0, 0, 80)[3])
+        frontiers = incremental.cluster(geometry)
+        full = FrontierTracker(FrontierConfig(min_cluster_cells=1))
+        full.set_geometry(geometry)
+        full.refresh(grid, 0, 0, (0, 59, 0, 79))
+        assert [(f.x_m, f.y_m, f.size_cells) for f in frontiers] == [
+            (f.x_m, f.y_m, f.size_cells) for f in full.cluster(geometry)
+        ]
     assert incremental.mask is not None
     assert np.array_equal(incremental.mask, frontier_mask(grid))

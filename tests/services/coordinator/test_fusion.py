@@ -8,6 +8,7 @@ import pytest
 from sage.common.geometry.grid import GridGeometry
 from sage.services.coordinator.config import CostmapConfig, FusionConfig
 from sage.services.coordinator.fusion import (
+    NodeCosts,
     aggregated_cost,
     cost_weight,
     exploration_scores,
@@ -47,6 +48,31 @@ def test_eq28_to_eq30_costmap_weight():
     occupancy[2, 3] = -1
     c_hat = aggregated_cost(node, geometry, occupancy, distance, 0.18, costmap, 0.1, 0.25)
     assert c_hat.tolist() == pytest.approx([0.265298], rel=1e-5)
+
+
+def test_node_costs_compute_only_new_positions_and_equal_a_full_computation():
+    geometry = GridGeometry(60, 60, 0.05, 0.0, 0.0)
+    rng = np.random.default_rng(3)
+    occupancy = np.where(rng.random((60, 60)) < 0.1, 100, 0).astype(np.int8)
+    occupancy[rng.random((60, 60)) < 0.1] = -1
+    distance = rng.uniform(0.0, 1.0, (60, 60)).astype(np.float32)
+    asked: list[int] = []
+
+    def compute(xy: np.ndarray) -> np.ndarray:
+        asked.append(xy.shape[0])
+        return aggregated_cost(xy, geometry, occupancy, distance, 0.18, CostmapConfig(), 0.5, 0.25)
+
+    memo = NodeCosts()
+    points = rng.uniform(0.0, 3.0, (30, 2))
+    first, second = points[:20], np.concatenate([points[10:], points[:3]])  # 13 known, 10 new
+    for xy in (first, second, second):
+        np.testing.assert_array_equal(memo.costs(xy, compute), compute(xy))  # the same bits
+        asked.pop()
+    assert asked == [20, 10]  # the third call knew every position
+    memo.clear()
+    memo.costs(first[:4], compute)
+    assert asked[-1] == 4
+    assert memo.costs(np.zeros((0, 2)), compute).shape == (0,)
 
 
 def test_eq31_eq32_beta_weighting():

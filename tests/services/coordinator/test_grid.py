@@ -43,11 +43,13 @@ def test_disk_cells_measure_from_the_point_and_clip_at_the_border():
 def test_disk_cells_without_distances_decide_every_cell_as_with_them():
     g = GridGeometry(200, 200, 0.05, 0.0, 0.0)
     rng = np.random.default_rng(0)
-    # random points, and points on the lattice where many cell centres lie exactly at the radius
+    # random points, points on the lattice where many cell centres lie exactly at the radius, and points
+    # on cell corners and edges (the farthest a point gets from its cell's centre: the ring's bounds)
+    lattice = 0.05 * rng.integers(0, 200, (50, 2))
     points = np.concatenate(
-        [rng.uniform(-0.2, 10.2, size=(300, 2)), 0.025 + 0.05 * rng.integers(0, 200, (50, 2))]
+        [rng.uniform(-0.2, 10.2, size=(300, 2)), 0.025 + lattice, lattice, lattice + np.array([0.025, 0.0])]
     )
-    for radius in (0.05, 0.3, 0.5, 1.0):
+    for radius in (0.01, 0.035, 0.05, 0.3, 0.37, 0.5, 1.0):
         rows, cols, valid, _ = disk_cells(g, points, radius)
         fast = disk_cells(g, points, radius, distances=False)
         assert np.array_equal(fast[0], rows) and np.array_equal(fast[1], cols)

@@ -60,6 +60,23 @@ def test_candidates_are_weighted_frontiers_and_memory_nodes_ranked_by_score():
     assert 5 not in {n.node_id for n in world.candidates if n.source == "memory"}
 
 
+def test_frontier_scores_follow_a_changed_grid():
+    # the costmap term is kept between grid updates: a new grid must reach the frontiers' scores
+    world = room_world()
+    run(world, 1.0)
+    before = {n.node_id: n.score for n in world.candidates if n.source == "frontier"}
+    assert world.occupancy is not None
+    grid = world.occupancy.copy()
+    for node in world.frontier_nodes:  # an obstacle next to every frontier raises its cost
+        row, col = round(node.position[1] / RES), round(node.position[0] / RES)
+        grid[row - 1 : row + 2, col + 10 : col + 13] = 100
+    world.set_occupancy(grid, RES, (0.0, 0.0))
+    run(world, 0.1, start_s=1.0)
+    after = {n.node_id: n.score for n in world.candidates if n.source == "frontier"}
+    lower = [i for i in before.keys() & after.keys() if after[i] < before[i]]
+    assert lower, "frontiers next to new obstacles score lower"
+
+
 def test_detections_in_well_observed_places_are_suppressed_unless_confident():
     world = room_world()
     # Two tracks 1 m ahead of the robot, 0.6 m apart (separate tracks), raw confidence 0.7 and 0.85.
