@@ -65,8 +65,8 @@ def label_clusters(
 
     Returns the grid rows and cols of the window's frontier cells (in raster order), the cluster of
     each (k for the k-th cluster, counted from 1) and the clusters, computed for all at once: sums by
-    ``bincount``, first cells and boxes from the cells sorted by cluster. Only ``label`` reads the whole
-    window; everything else reads the frontier cells.
+    ``bincount``, first cells and boxes from the cells sorted by cluster. Only ``label`` and one
+    ``flatnonzero`` read the whole window; everything else reads the frontier cells.
     """
     labels, n = ndimage.label(mask, structure=_EIGHT_CONNECTED)
     flat = np.flatnonzero(mask)  # raster order; several times faster than np.nonzero on a 2D window
@@ -174,9 +174,9 @@ class FrontierTracker:
         self._relabel(out)
 
     def _relabel(self, out: Box) -> None:
-        """Label again the cells of the clusters that have a cell in ``out`` or next to it, with the
-        frontier cells of ``out``. Another cluster touches neither those cells nor ``out``: had it touched
-        one of the clusters, it would have been part of it."""
+        """Label again every cell of the clusters that have a cell in ``out`` or next to it, together with
+        the frontier cells of ``out`` and its one-cell border. Another cluster touches neither those cells
+        nor ``out``: had it touched one of the clusters, it would have been part of it."""
         assert self.mask is not None and self._labels is not None
         n_rows, n_cols = self.mask.shape
         n0, n1 = max(0, out[0] - 1), min(n_rows - 1, out[1] + 1)

@@ -72,8 +72,9 @@ def aggregated_cost(
 class NodeCosts:
     """:func:`aggregated_cost` of the node positions asked about since the SLAM grid last changed.
 
-    The cost reads a disk of cells around each node, and it depends on nothing but the node's position and
-    the grid. Between grid updates most frontier centroids stay where they were (they move only where the
+    The cost reads a disk of cells around each node, and it depends on nothing but the node's position, the
+    grid and the obstacle distances made from it (and the coordinator's configuration, fixed for the
+    life of a core). Between grid updates most frontier centroids stay where they were (they move only where the
     map grew), so each tick computes the new positions only. A row of :func:`aggregated_cost` does not
     depend on the others, so a cost is the same whether it was computed alone or among other nodes.
     """

@@ -35,7 +35,7 @@ from sage.common.geometry.grid import OCCUPIED, GridGeometry
 
 _FREE_CODE, _OCCUPIED_CODE, _OUTSIDE_CODE = 0, 1, 2
 _FIRST_CHUNK_SAMPLES = 64
-"""Samples per ray read before the first check for rays still free (3.2 m at 5 cm cells)."""
+"""Samples per ray read before the first check for rays still free (1.6 m at 5 cm cells: samples are half a cell apart)."""
 
 
 @dataclass(frozen=True)

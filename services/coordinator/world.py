@@ -209,7 +209,7 @@ class SearchWorld:
         """Algorithm 1: recompute frontier cells where the inflated map may have changed, then cluster.
 
         A cell's frontier status depends on its 4-neighbours, so the box is grown by one cell, and the
-        inflated map is built one cell further still. Clusters are labelled within the explored box.
+        inflated map is built one cell further still. Only the clusters that touch the box are labelled again.
         """
         assert self.occupancy is not None and self.geometry is not None
         assert self.obstacles.distance_m is not None and self.exploration.seen is not None
