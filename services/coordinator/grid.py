@@ -150,7 +150,7 @@ def disk_cells(
         valid[:, ring] = in_ring
     rows = rows0[:, None] + dr[None, :]
     cols = cols0[:, None] + dc[None, :]
-    margin = math.ceil((radius_m + res) / res)  # no offset of disk_offsets is larger
+    margin = int(dr.max(initial=0))  # the disk is symmetric: its largest |offset|
     if rows0.size and not (
         rows0.min() >= margin
         and rows0.max() < geometry.rows - margin

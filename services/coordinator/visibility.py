@@ -288,10 +288,11 @@ class VisibilityCaster:
         start, length = 0, _FIRST_CHUNK_SAMPLES
         while active.size and start < n_s:
             stop = min(n_s, start + length)
-            ray_codes = codes[centre + self._ray_flat[bins[active], start:stop]]
+            ray_bins = bins[active]
+            ray_codes = codes[centre + self._ray_flat[ray_bins, start:stop]]
             blocked = ray_codes != _FREE_CODE
             if own_occupied:
-                blocked &= ~self._ray_own_cell[bins[active], start:stop]
+                blocked &= ~self._ray_own_cell[ray_bins, start:stop]
             at = np.argmax(blocked, axis=1)
             rows = np.arange(active.size)
             stopped = blocked[rows, at]
